@@ -101,9 +101,7 @@ def _limits(doc: Mapping[str, Any]) -> TransmissionLimits:
     if tab is None:
         return TransmissionLimits()
     where = "[limits]"
-    if not isinstance(tab, Mapping):
-        raise TransmissionError(f"{where}: must be a table")
-    _unknown_keys(tab, {"max_input_speed_rpm", "max_input_torque_nm"}, where)
+    tab = _table(tab, where, {"max_input_speed_rpm", "max_input_torque_nm"})
     speed = _positive(tab, "max_input_speed_rpm", where, RPM)
     torque = _positive(tab, "max_input_torque_nm", where)
     default = TransmissionLimits()
@@ -127,6 +125,15 @@ def _unknown_keys(table: Mapping[str, Any], allowed: set[str], where: str) -> No
     extra = set(table) - allowed
     if extra:
         raise TransmissionError(f"{where}: unknown field(s) {sorted(extra)}")
+
+
+def _table(tab: Any, where: str, allowed: set[str]) -> Mapping[str, Any]:
+    """``tab`` as a TOML table with only ``allowed`` keys, else a TransmissionError naming
+    ``where``."""
+    if not isinstance(tab, Mapping):
+        raise TransmissionError(f"{where}: must be a table")
+    _unknown_keys(tab, allowed, where)
+    return tab
 
 
 def _material(doc: Mapping[str, Any]) -> Material | None:
@@ -162,9 +169,7 @@ def _bearing(tab: Any, where: str, material: Material | None) -> PlanetBearing |
     if tab is None:
         return None
     w = f"{where}.bearing"
-    if not isinstance(tab, Mapping):
-        raise TransmissionError(f"{w}: must be a table")
-    _unknown_keys(tab, _BEARING_KEYS, w)
+    tab = _table(tab, w, _BEARING_KEYS)
     rollers = _req(tab, "rollers", w, int)
     if rollers < 3:
         raise TransmissionError(f"{w}: rollers must be an integer >= 3, got {rollers}")
@@ -643,9 +648,7 @@ def _clutch_drag(tab: Any, where: str) -> ClutchDrag | None:
     if tab is None:
         return None
     w = f"{where}.drag"
-    if not isinstance(tab, Mapping):
-        raise TransmissionError(f"{w}: must be a table")
-    _unknown_keys(tab, _DRAG_KEYS, w)
+    tab = _table(tab, w, _DRAG_KEYS)
     n = _req(tab, "interfaces", w, int)
     if isinstance(n, bool) or n < 1:
         raise TransmissionError(f"{w}: interfaces must be an integer >= 1, got {n}")
@@ -677,11 +680,9 @@ def _spin_parts(doc: Mapping[str, Any], key: str, check_member) -> list:
     names: set[str] = set()
     for i, tab in enumerate(tabs):
         where = f"{key}[{i + 1}]"
-        if not isinstance(tab, Mapping):
-            raise TransmissionError(f"{where}: must be a table")
         data_keys = {"pitch_diameter_mm", "f0"} if key == "support_bearings" else {
             "friction_torque_nm"}
-        _unknown_keys(tab, {"name", "members"} | data_keys, where)
+        tab = _table(tab, where, {"name", "members"} | data_keys)
         name = str(tab.get("name", f"{key}{i + 1}"))
         where = f"{key} {name}"
         if name in names:
