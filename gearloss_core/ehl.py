@@ -138,10 +138,9 @@ def film_thickness_pan_hamrock(u_mean, load_per_length, radius, eta0, alpha, e_p
     # instead of 6 pow; equal to round-off); U = 0 gives ln U = −inf and h = 0
     with np.errstate(divide="ignore"):
         ln_u, ln_g, ln_w = np.log(u), np.log(g), np.log(w)
-    h_c = r * 2.922 * np.exp(PAN_HAMROCK_LOAD_EXPONENTS[0] * ln_w + 0.692 * ln_u
-                             + 0.470 * ln_g)
-    h_min = r * 1.714 * np.exp(PAN_HAMROCK_LOAD_EXPONENTS[1] * ln_w + 0.694 * ln_u
-                               + 0.568 * ln_g)
+    (sc, smin), (gc, gmin) = PAN_HAMROCK_SPEED_EXPONENTS, PAN_HAMROCK_MATERIAL_EXPONENTS
+    h_c = r * 2.922 * np.exp(PAN_HAMROCK_LOAD_EXPONENTS[0] * ln_w + sc * ln_u + gc * ln_g)
+    h_min = r * 1.714 * np.exp(PAN_HAMROCK_LOAD_EXPONENTS[1] * ln_w + smin * ln_u + gmin * ln_g)
     return h_c, h_min
 
 
@@ -149,6 +148,11 @@ def film_thickness_pan_hamrock(u_mean, load_per_length, radius, eta0, alpha, e_p
 #: :func:`film_thickness_pan_hamrock`): at fixed speed, viscosity and geometry h ∝ w'^exponent,
 #: which lets a solver evaluate the formula once per operating point and rescale it by the load.
 PAN_HAMROCK_LOAD_EXPONENTS = (-0.166, -0.128)
+#: Exponents of U (central, minimum film) and of G in the same formulas: at fixed geometry and
+#: load, h ∝ (η0 ũ)^U-exponent α^G-exponent, so that a solver may evaluate the formula once per
+#: contact segment at unit η0, ũ-per-rad/s and α and rescale it per operating point.
+PAN_HAMROCK_SPEED_EXPONENTS = (0.692, 0.694)
+PAN_HAMROCK_MATERIAL_EXPONENTS = (0.470, 0.568)
 
 
 def thermal_reduction_gupta(u_mean, slide_roll_ratio, p_h, e_prime, eta0, temperature_viscosity,
@@ -213,9 +217,16 @@ def thermal_reduction_gupta_terms(u_mean, slide_roll_ratio, e_prime, eta0, tempe
         / np.asarray(thermal_conductivity, dtype=float)
     lt = np.maximum(lt, 0.0)
     srr = np.abs(np.asarray(slide_roll_ratio, dtype=float))
-    slope = 13.2 * lt ** 0.42 / np.asarray(e_prime, dtype=float)
-    den = 1.0 + 0.213 * (1.0 + 2.23 * srr ** 0.83) * lt ** 0.64
+    slope = 13.2 * lt ** GUPTA_LOADING_EXPONENTS[0] / np.asarray(e_prime, dtype=float)
+    den = 1.0 + 0.213 * (1.0 + 2.23 * srr ** 0.83) * lt ** GUPTA_LOADING_EXPONENTS[1]
     return slope, den
+
+
+#: Exponents of the thermal loading L in the numerator and denominator of the Gupta factor
+#: (:func:`thermal_reduction_gupta_terms`): s ∝ L^0.42 and d − 1 ∝ L^0.64, with L = β η0 ũ²/k
+#: (the slide-to-roll ratio of a contact does not depend on its speed), so that both may be
+#: evaluated once per contact segment at unit L and rescaled per operating point.
+GUPTA_LOADING_EXPONENTS = (0.42, 0.64)
 
 
 def composite_roughness(rq1, rq2):
@@ -277,13 +288,18 @@ def rolling_traction_goksem_hargreaves(u_mean, load_per_length, radius, eta0, al
     # as in film_thickness_pan_hamrock: one exp of the logarithms (zero speed or load -> 0)
     with np.errstate(divide="ignore"):
         ln_2u, ln_w, ln_g = np.log(2.0 * u), np.log(w), np.log(g)
-    return er * 2.74 * np.exp(0.658 * ln_2u + GOKSEM_HARGREAVES_LOAD_EXPONENT * ln_w
-                              - 0.342 * ln_g)
+    return er * 2.74 * np.exp(GOKSEM_HARGREAVES_SPEED_EXPONENT * ln_2u
+                              + GOKSEM_HARGREAVES_LOAD_EXPONENT * ln_w
+                              + GOKSEM_HARGREAVES_MATERIAL_EXPONENT * ln_g)
 
 
 #: Exponent of W in the Goksem–Hargreaves rolling traction (:func:`
 #: rolling_traction_goksem_hargreaves`): at fixed speed, viscosity and geometry f_l ∝ w'^0.0126.
 GOKSEM_HARGREAVES_LOAD_EXPONENT = 0.0126
+#: Exponents of U and G in the same fit: at fixed geometry and load
+#: f_l ∝ (η0 ũ)^0.658 α^−0.342 (rescaling per operating point, as for the load).
+GOKSEM_HARGREAVES_SPEED_EXPONENT = 0.658
+GOKSEM_HARGREAVES_MATERIAL_EXPONENT = -0.342
 
 
 def rolling_loss_density(rolling_traction, u1, u2):

@@ -151,6 +151,46 @@ class _ContactModel(LossModel):
             cache[key] = cat
         return cache[key]
 
+    def _meshes_unit_factors(self, meshes: tuple) -> dict:
+        """The load-, speed- and oil-state-independent factors of the contact laws at every
+        static entry of :meth:`_meshes_static` (cached with it): the formulas at F_t = 1 N,
+        |ω_a| = 1 rad/s, η0 = 1 Pa·s, α = 1/Pa, β = 1/K (:class:`_PreparedContactMeshes`
+        rescales them)."""
+        stat = self._meshes_static(meshes)
+        unit = stat.get("unit")
+        if unit is None or unit[0] is not self.lubricant:
+            qn, radius, ep = stat["qn"], stat["radius"], stat["e_prime"]
+            ua, ub = stat["ua"], stat["ub"]
+            u_r, u_s = 0.5 * (ua + ub), np.abs(ua - ub)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                srr = np.where(u_r > 0, u_s / np.where(u_r > 0, u_r, 1.0), 0.0)
+            one = np.ones_like(qn)
+            p_h, half_width = ehl.hertz_line_contact(qn, radius, ep)
+            h_c, h_min = ehl.film_thickness_pan_hamrock(u_r, qn, radius, one, one, ep)
+            slope, den = ehl.thermal_reduction_gupta_terms(
+                u_r, srr, ep, one, one, self.lubricant.thermal_conductivity)
+            f_l = ehl.rolling_traction_goksem_hargreaves(u_r, qn, radius, one, one, ep)
+            factors = dict(u_r=u_r, u_s=u_s, srr=srr, p_h=p_h, half_width=half_width, h_c=h_c,
+                           h_min=h_min, gupta_slope=slope, gupta_den_minus_1=den - 1.0,
+                           psi=ehl.rolling_loss_density(f_l, ua, ub))
+            unit = stat["unit"] = (self.lubricant, factors)
+        return unit[1]
+
+    def _lubricant_properties(self, temperature_c: np.ndarray):
+        """:meth:`Lubricant.properties` of a few temperatures, memoised (the meshes and
+        bearings of a solve, and the next solve at the same oil temperature, share them)."""
+        t = np.asarray(temperature_c, dtype=float)
+        if t.size > 16:
+            return self.lubricant.properties(t)
+        cache = self.__dict__.setdefault("_properties_cache", {})
+        key = (t.shape, t.tobytes())
+        hit = cache.get(key)
+        if hit is None or hit[0] is not self.lubricant:
+            if len(cache) > 256:
+                cache.clear()
+            hit = cache[key] = (self.lubricant, self.lubricant.properties(t.copy()))
+        return hit[1]
+
     def _mesh_context(self, mesh: Mesh, state: MeshOperatingState) -> dict:
         """Per-segment contact state of one mesh (see :meth:`_meshes_context`), with
         ``scatter(x)`` expanding an entry array back to the (n, L, M) grid (0 elsewhere)."""
@@ -315,6 +355,55 @@ class _ContactModel(LossModel):
                  beta_t=props.temperature_viscosity)
         return bset, c
 
+    def _bearing_unit_factors(self, bearings: tuple) -> dict:
+        """Per bearing (arrays (B,)), cached: Q_max per newton of radial load, its Hertz
+        pressure at the inner race, and at F = 1 N, |ω_p| = 1 rad/s, η0 = 1 Pa·s, α = 1/Pa
+        the EHL race rolling loss of all rollers and the smallest film parameter.
+
+        Σ_j f_l(Q_j) over the rollers is f_l(Q_max) Σ_j (Q_j/Q_max)^0.0126 (a power law of
+        the load), and the smallest film is at the most loaded roller (h_min falls with the
+        load): one contact per race at Q_max, times the bearing's static roller sum
+        (:meth:`_roller_load_sums`)."""
+        cache = self.__dict__.setdefault("_bearing_unit_cache", {})
+        key = tuple(map(id, bearings))
+        hit = cache.get(key)
+        if hit is None:
+            bset, ep, r_i, r_o = self._bearing_geometry(bearings, 1)
+            q_max, roller_sum = np.array([self._roller_load_sums(b) for b in bearings]).T
+            u = brg.planet_bearing_rolling_speed(1.0, bset.inner_race_diameter,
+                                                 bset.outer_race_diameter)
+            one = np.ones(len(bearings))
+            rolling_max, film = brg.ehl_race_rolling_loss(
+                q_max[:, None, None], bset.roller_length, u, r_i, r_o, one, one, ep,
+                bset.roughness_rq, bset.roughness_rq, 1.0)
+            p_h = ehl.hertz_line_contact(q_max / bset.roller_length, r_i, ep)[0]
+            hit = cache[key] = (bearings, dict(rolling=rolling_max * roller_sum, film=film,
+                                               p_h=p_h))
+        return hit[1]
+
+    def _bearing_unit_load_context(self, bearings: list, omega_planet: np.ndarray,
+                                   temp: np.ndarray) -> tuple["_BearingSet", dict]:
+        """The fields of :meth:`_bearing_context` at a radial load of 1 N that do not need the
+        roller loads (what :class:`_PreparedContactBearings` reads): speeds, oil state, radii,
+        flattened bearing-major to N = B·n as there."""
+        n_bear, n = omega_planet.shape
+        bset, ep, r_i, r_o = self._bearing_geometry(tuple(bearings), n)
+        om = np.ravel(omega_planet)
+        props = self._lubricant_properties(temp)
+
+        def per_bearing(x):  # (n,) -> (B·n,), bearing-major
+            return np.broadcast_to(x, (n_bear, n)).ravel()
+
+        eta0, alpha, nu, beta_t = (per_bearing(x) for x in (
+            props.dynamic_viscosity, props.pressure_viscosity, props.kinematic_viscosity,
+            props.temperature_viscosity))
+        c = dict(n=om.size, radial_load=np.ones(om.size), omega=om,
+                 temperature_c=per_bearing(temp),
+                 u=brg.planet_bearing_rolling_speed(om, bset.inner_race_diameter,
+                                                    bset.outer_race_diameter),
+                 r_i=r_i, r_o=r_o, e_prime=ep, eta0=eta0, alpha=alpha, nu=nu, beta_t=beta_t)
+        return bset, c
+
     def _bearing_thermal_factor(self, b: PlanetBearing | _BearingSet, c: dict):
         if not self.thermal_rolling:
             return 1.0
@@ -407,6 +496,48 @@ def _stack_states(states: list):
     return ft, wa, temp
 
 
+class _LazyFields(dict):
+    """A dict of per-segment fields, some computed on first access from a factory (and kept).
+
+    :meth:`child` is a dict of further fields that reads the missing ones from this one (the
+    per-iteration contact state on top of the per-solve fields)."""
+
+    def __init__(self, **factories):
+        super().__init__()
+        self._factories = factories
+        self._parent: _LazyFields | None = None
+
+    def __missing__(self, key):
+        if self._parent is not None:
+            value = self._parent[key]
+        elif key in self._factories:
+            value = self._factories[key]()
+        else:
+            raise KeyError(key)
+        self[key] = value
+        return value
+
+    def get(self, key, default=None):
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def child(self, **values) -> "_LazyFields":
+        out = _LazyFields()
+        out._parent = self
+        out.update(values)
+        return out
+
+
+def _per_segment_terms(terms, group):
+    """The pressure-viscosity terms (:meth:`Lubricant.pressure_viscosity_terms`) of each
+    (mesh, point) at each evaluated segment (None stays None)."""
+    if terms is None:
+        return None
+    return tuple(np.ravel(np.broadcast_to(t, np.shape(t)))[group] for t in terms)
+
+
 class _PreparedContactMeshes:
     """Contact segments of k meshes at n points with fixed speeds and oil temperatures.
 
@@ -417,59 +548,92 @@ class _PreparedContactMeshes:
     Goksem–Hargreaves f_l ∝ q^0.0126
     (:data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT`), and the Gupta factor is
     (1 − s p_h)/d with s, d load independent
-    (:func:`~gearloss_core.ehl.thermal_reduction_gupta_terms`). The formulas are evaluated
-    once here at F_t = 1 N and rescaled per iteration; only the friction laws (piezoviscosity,
-    Eyring shear, asperity load share) are evaluated anew. Mathematically identical to
-    evaluating the formulas at the load (round-off ~1e-16).
+    (:func:`~gearloss_core.ehl.thermal_reduction_gupta_terms`). Likewise the speed ω = |ω_a| of
+    a mesh and the oil state (η0, α, β) enter them as powers of η0 ω and α
+    (:data:`~gearloss_core.ehl.PAN_HAMROCK_SPEED_EXPONENTS`,
+    :data:`~gearloss_core.ehl.PAN_HAMROCK_MATERIAL_EXPONENTS`,
+    :data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT`,
+    :data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT`; Gupta's thermal loading
+    L = β η0 ũ²/k, :data:`~gearloss_core.ehl.GUPTA_LOADING_EXPONENTS`, with a slide-to-roll
+    ratio that does not depend on the speed). The formulas are therefore evaluated once per
+    contact segment at F_t = 1 N, ω = 1 rad/s, η0 = 1 Pa·s, α = 1/Pa, β = 1/K
+    (:meth:`_ContactModel._meshes_unit_factors`, cached with the meshes), rescaled per operating
+    point here, and by the load per iteration; only the friction laws (piezoviscosity, Eyring
+    shear, asperity load share) are evaluated anew. Mathematically identical to evaluating the
+    formulas at the load (round-off ~1e-15).
     """
 
     def __init__(self, model: "_ContactModel", meshes: tuple, wa, temp, mask):
         self.model = model
         stat = model._meshes_static(meshes)
+        unit = model._meshes_unit_factors(meshes)
         self.k, self.n = mask.shape
         n = self.n
         mesh_of = stat["mesh_of"]
-        point, entry = np.nonzero(mask[mesh_of].T)  # (n, E) -> evaluated (point, entry)
-        m_e = mesh_of[entry]
         lub = model.lubricant
-        at: tuple
         if temp.ndim == 2 and temp.strides[0] == 0:  # one temperature per point for all meshes
-            props = lub.properties(temp[0])
-            at = (point,)
+            props = model._lubricant_properties(temp[0])
+            eta0_mp, alpha_mp, beta_mp = (np.broadcast_to(x, mask.shape) for x in (
+                props.dynamic_viscosity, props.pressure_viscosity,
+                props.temperature_viscosity))
         else:  # (k, n): once per mesh and point, not per segment
-            props = lub.properties(temp)
-            at = (m_e, point)
-        eta0 = props.dynamic_viscosity[at]
-        alpha = props.pressure_viscosity[at]
-        beta_t = props.temperature_viscosity[at]
-        qn = stat["qn"][entry]
-        speed = wa[m_e, point]
-        u_a = stat["ua"][entry] * speed
-        u_b = stat["ub"][entry] * speed
-        u_r = 0.5 * (u_a + u_b)
-        u_s = np.abs(u_a - u_b)
-        radius = stat["radius"][entry]
-        ep = stat["e_prime"][entry]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            srr = np.where(u_r > 0, u_s / np.where(u_r > 0, u_r, 1.0), 0.0)
-        self.point, self.entry, self.group = point, entry, m_e * n + point
-        self.qn = qn
-        self.p_h1, self.half_width1 = ehl.hertz_line_contact(qn, radius, ep)
-        self.h_c1, self.h_min1 = ehl.film_thickness_pan_hamrock(u_r, qn, radius, eta0, alpha, ep)
+            props = model._lubricant_properties(temp)
+            eta0_mp, alpha_mp, beta_mp = (props.dynamic_viscosity, props.pressure_viscosity,
+                                          props.temperature_viscosity)
+        if n == 1 and mask.all():  # one point, every mesh loaded: the static order as it is
+            entry = np.arange(mesh_of.size)
+            point = np.zeros(mesh_of.size, dtype=np.intp)
+
+            def pick(x):
+                return x
+        else:
+            point, entry = np.nonzero(mask[mesh_of].T)  # (n, E) -> evaluated (point, entry)
+
+            def pick(x):
+                return x[entry]
+        m_e = pick(mesh_of)
+        group = m_e * n + point
+        # Per (mesh, point) scale factors of the unit-state formulas (class docstring), then
+        # one gather per segment field.
+        speed_mp = wa
+        eta_speed = eta0_mp * speed_mp
+        (sc, smin), (gc, gmin) = ehl.PAN_HAMROCK_SPEED_EXPONENTS, ehl.PAN_HAMROCK_MATERIAL_EXPONENTS
+
+        def per_segment(x_mp):  # (k, n) -> each evaluated segment
+            return np.ravel(x_mp)[group]
+
+        self.point, self.entry, self.group = point, entry, group
+        self.qn = pick(stat["qn"])
+        self.p_h1, self.half_width1 = pick(unit["p_h"]), pick(unit["half_width"])
+        self.h_c1 = pick(unit["h_c"]) * per_segment(eta_speed ** sc * alpha_mp ** gc)
+        self.h_min1 = pick(unit["h_min"]) * per_segment(eta_speed ** smin * alpha_mp ** gmin)
         self.thermal = model.thermal_reduction or model.thermal_rolling
         if self.thermal:
-            self.gupta_slope, self.gupta_den = ehl.thermal_reduction_gupta_terms(
-                u_r, srr, ep, eta0, beta_t, lub.thermal_conductivity)
+            loading = beta_mp * eta_speed * speed_mp  # β η0 ω²: L per unit (ũ/ω)²/k
+            e_slope, e_den = ehl.GUPTA_LOADING_EXPONENTS
+            self.gupta_slope = pick(unit["gupta_slope"]) * per_segment(loading ** e_slope)
+            self.gupta_den = 1.0 + pick(unit["gupta_den_minus_1"]) * per_segment(
+                loading ** e_den)
         self.scaled_rolling = type(model)._rolling_density is _ContactModel._rolling_density
         if self.scaled_rolling:
-            f_l1 = ehl.rolling_traction_goksem_hargreaves(u_r, qn, radius, eta0, alpha, ep)
-            self.psi1 = ehl.rolling_loss_density(f_l1, u_a, u_b)
-        self.static = dict(n=n, k=self.k, point=point, entry=entry, group=self.group,
-                           w=stat["w"][entry], u_a=u_a, u_b=u_b, u_r=u_r, u_s=u_s, srr=srr,
-                           radius=radius, e_prime=ep, rq_a=stat["rq_a"][entry],
-                           rq_b=stat["rq_b"][entry], sco=stat["sco"][entry], eta0=eta0,
-                           alpha=alpha, temperature_c=temp,
-                           piezoviscous_terms=lub.pressure_viscosity_terms(eta0, alpha))
+            self.psi1 = pick(unit["psi"]) * per_segment(
+                eta_speed ** ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT
+                * alpha_mp ** ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT * speed_mp)
+        speed = per_segment(speed_mp)
+        eta0, alpha = per_segment(eta0_mp), per_segment(alpha_mp)
+        # The per-segment fields of the friction and rolling laws, each computed on first use
+        # (the EHL friction reads a few of them; the other models others).
+        fields = _LazyFields(
+            u_a=lambda: pick(stat["ua"]) * speed, u_b=lambda: pick(stat["ub"]) * speed,
+            u_r=lambda: pick(unit["u_r"]) * speed, u_s=lambda: pick(unit["u_s"]) * speed,
+            srr=lambda: pick(unit["srr"]), w=lambda: pick(stat["w"]),
+            radius=lambda: pick(stat["radius"]), e_prime=lambda: pick(stat["e_prime"]),
+            rq_a=lambda: pick(stat["rq_a"]), rq_b=lambda: pick(stat["rq_b"]),
+            sco=lambda: pick(stat["sco"]), piezoviscous_terms=lambda: _per_segment_terms(
+                lub.pressure_viscosity_terms(eta0_mp, alpha_mp), group))
+        fields.update(n=n, k=self.k, point=point, entry=entry, group=group, eta0=eta0,
+                      alpha=alpha, temperature_c=temp)
+        self.static = fields
         self._init = (meshes, wa, temp, mask)
 
     def take(self, idx) -> "_PreparedContactMeshes":
@@ -482,7 +646,7 @@ class _PreparedContactMeshes:
         ft = np.asarray(tangential_force, dtype=float)
         group = self.group
         fte = ft.ravel()[group]
-        root = np.sqrt(fte)
+        root = np.sqrt(ft).ravel()[group]  # once per (mesh, point), not per segment
         p_h = self.p_h1 * root
         with np.errstate(divide="ignore"):  # pairs without a loaded segment may have F_t = 0
             h_c = self.h_c1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[0]).ravel()[group]
@@ -493,8 +657,8 @@ class _PreparedContactMeshes:
             phi_t = np.ones_like(p_h)
         if self.model.thermal_reduction:
             h_c, h_min = h_c * phi_t, h_min * phi_t
-        c = dict(self.static, q=fte * self.qn, p_h=p_h, half_width=self.half_width1 * root,
-                 h_c=h_c, h_min=h_min, phi_t=phi_t)
+        c = self.static.child(q=fte * self.qn, p_h=p_h, half_width=self.half_width1 * root,
+                              h_c=h_c, h_min=h_min, phi_t=phi_t)
         c["_ft"] = ft
         return c
 
@@ -536,9 +700,11 @@ class _PreparedContactBearings:
     (zero clearance: Stribeck's roller-load shape does not depend on F).
 
     EHL race rolling (paper Eq. 19 with Goksem–Hargreaves, ∝ F^0.0126 per roller) and its film
-    parameter (Pan–Hamrock h_min ∝ F^−0.128) are evaluated once at F = 1 N; the Gupta factor of
-    the most loaded roller is (1 − s p_h)/d with p_h ∝ F^½; the load term (SKF sliding or
-    Palmgren M1) is linear in F. Same laws as :meth:`_ContactModel.bearing_losses`, rescaled.
+    parameter (Pan–Hamrock h_min ∝ F^−0.128) are evaluated once per bearing at F = 1 N and unit
+    speed and oil state (:meth:`_ContactModel._bearing_unit_factors`) and rescaled per point and
+    per iteration; the Gupta factor of the most loaded roller is (1 − s p_h)/d with p_h ∝ F^½;
+    the load term (SKF sliding or Palmgren M1) is linear in F. Same laws as
+    :meth:`_ContactModel.bearing_losses`, rescaled (round-off ~1e-15).
     """
 
     def __init__(self, model: "_ContactModel", stages, bearings, omega_planet, omega_carrier,
@@ -548,28 +714,26 @@ class _PreparedContactBearings:
                       np.asarray(omega_carrier), np.asarray(temp))
         stages, bearings, omega_planet, omega_carrier, temp = self._init
         self.shape = omega_planet.shape
-        unit = [BearingOperatingState(omega_planet[i], omega_carrier[i],
-                                      np.ones(self.shape[1]), temp)
-                for i in range(len(bearings))]
-        bset, c = model._bearing_context(bearings, unit)
-        # Σ_j f_l(Q_j) over the rollers is f_l(Q_max) Σ_j (Q_j/Q_max)^0.0126 (a power law of
-        # the load), and the smallest film is at the most loaded roller (h_min falls with the
-        # load): one contact per race at Q_max, times the bearing's static roller sum.
+        bset, c = model._bearing_unit_load_context(bearings, omega_planet, temp)
+        unit = model._bearing_unit_factors(tuple(bearings))
         n = self.shape[1]
-        q_max, roller_sum = (np.repeat(a, n) for a in np.array(
-            [model._roller_load_sums(b) for b in bearings]).T)
-        rolling_max, self.lam1 = brg.ehl_race_rolling_loss(
-            q_max[:, None, None], bset.roller_length, c["u"], c["r_i"], c["r_o"], c["eta0"],
-            c["alpha"], c["e_prime"], bset.roughness_rq, bset.roughness_rq, 1.0)
-        self.rolling1 = rolling_max * roller_sum
+        # The rolling speed u ∝ |ω_p|: the race rolling loss of the unit state rescales as the
+        # mesh contacts' (:class:`_PreparedContactMeshes`): Ψ ∝ f_l u with
+        # f_l ∝ (η0 u)^0.658 α^−0.342, h_min ∝ (η0 u)^0.694 α^0.568.
+        wp = np.abs(omega_planet)
+        eta0, alpha = (np.reshape(c[k], self.shape) for k in ("eta0", "alpha"))
+        eta_speed = eta0 * wp
+        self.rolling1 = (unit["rolling"][:, None] * (
+            eta_speed ** ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT
+            * alpha ** ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT * wp)).ravel()
+        self.lam1 = (unit["film"][:, None] * (eta_speed ** ehl.PAN_HAMROCK_SPEED_EXPONENTS[1]
+                     * alpha ** ehl.PAN_HAMROCK_MATERIAL_EXPONENTS[1])).ravel()
         self.load1 = model._bearing_load_term(bset, c)
         if model.thermal_rolling:
-            p_h1 = ehl.hertz_line_contact(q_max / bset.roller_length, c["r_i"],
-                                          c["e_prime"])[0]
             slope, self.gupta_den = ehl.thermal_reduction_gupta_terms(
                 c["u"], 0.0, c["e_prime"], c["eta0"], c["beta_t"],
                 model.lubricant.thermal_conductivity)
-            self.gupta_slope = slope * p_h1  # per √F
+            self.gupta_slope = slope * np.repeat(unit["p_h"], n)  # per √F
 
     def take(self, idx) -> "_PreparedContactBearings":
         stages, bearings, wp, wc, temp = self._init
