@@ -530,6 +530,36 @@ class _LazyFields(dict):
         return out
 
 
+class _GroupSums:
+    """Sums and minima of per-segment values over their (mesh, point) groups, for segments
+    sorted by group: one ``reduceat`` over the slices of the groups that have segments (the
+    others get 0, or inf for a minimum)."""
+
+    def __init__(self, group: np.ndarray, size: int):
+        self.size = size
+        first = np.flatnonzero(np.r_[True, group[1:] != group[:-1]]) if group.size else \
+            np.zeros(0, dtype=np.intp)
+        self.starts, self.present = first, group[first]
+        self.every_group = self.present.size == size  # then present == arange(size)
+
+    def _scatter(self, values: np.ndarray, fill: float) -> np.ndarray:
+        if self.every_group:
+            return values
+        out = np.full(self.size, fill)
+        out[self.present] = values
+        return out
+
+    def add(self, x: np.ndarray) -> np.ndarray:
+        if not self.starts.size:
+            return np.zeros(self.size)
+        return self._scatter(np.add.reduceat(x, self.starts), 0.0)
+
+    def minimum(self, x: np.ndarray) -> np.ndarray:
+        if not self.starts.size:
+            return np.full(self.size, np.inf)
+        return self._scatter(np.minimum.reduceat(x, self.starts), np.inf)
+
+
 def _per_segment_terms(terms, group):
     """The pressure-viscosity terms (:meth:`Lubricant.pressure_viscosity_terms`) of each
     (mesh, point) at each evaluated segment (None stays None)."""
@@ -588,11 +618,16 @@ class _PreparedContactMeshes:
                 return x
         else:
             point, entry = np.nonzero(mask[mesh_of].T)  # (n, E) -> evaluated (point, entry)
+            # the entries of one (mesh, point) pair next to each other (stable: in the order of
+            # the pair's segments), so that its sums are over one slice (_GroupSums)
+            order = np.argsort(mesh_of[entry] * n + point, kind="stable")
+            point, entry = point[order], entry[order]
 
             def pick(x):
                 return x[entry]
         m_e = pick(mesh_of)
         group = m_e * n + point
+        self.sums = _GroupSums(group, self.k * n)
         # Per (mesh, point) scale factors of the unit-state formulas (class docstring), then
         # one gather per segment field.
         speed_mp = wa
@@ -668,7 +703,6 @@ class _PreparedContactMeshes:
         model = self.model
         c = self.context(tangential_force)
         n, k, group, q, w = self.n, self.k, self.group, c["q"], c["w"]
-        size = n * k
         mu = model._friction(c)
         if self.scaled_rolling:
             psi = self.psi1 * (c["_ft"] ** ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT).ravel()[group]
@@ -677,18 +711,20 @@ class _PreparedContactMeshes:
             psi = psi * model.rolling_traction_factor
         else:
             psi = model._rolling_density(c)
-        ok = np.isfinite(mu) & np.isfinite(psi)
-        mu, psi = np.where(ok, mu, 0.0), np.where(ok, psi, 0.0)
+        if not (np.isfinite(mu).all() and np.isfinite(psi).all()):
+            ok = np.isfinite(mu) & np.isfinite(psi)
+            mu, psi = np.where(ok, mu, 0.0), np.where(ok, psi, 0.0)
         qw = q * w
         n_pos = model.positions
-        sliding = np.bincount(group, mu * qw * c["u_s"], minlength=size) / n_pos
-        rolling = np.bincount(group, psi * w, minlength=size) / n_pos
-        total_qw = np.bincount(group, qw, minlength=size)
+        sums = self.sums
+        mu_qw = mu * qw
+        sliding = sums.add(mu_qw * c["u_s"]) / n_pos
+        rolling = sums.add(psi * w) / n_pos
+        total_qw = sums.add(qw)
         with np.errstate(divide="ignore", invalid="ignore"):
-            mean_mu = np.where(total_qw > 0, np.bincount(group, mu * qw, minlength=size)
+            mean_mu = np.where(total_qw > 0, sums.add(mu_qw)
                                / np.where(total_qw > 0, total_qw, 1.0), np.nan)
-        lam = np.full(size, np.inf)
-        np.minimum.at(lam, group, c["h_min"] / c["sco"])
+        lam = sums.minimum(c["h_min"] / c["sco"])
         lam = np.where(np.isfinite(lam), lam, np.nan)
         shape = (k, n)
         return (sliding.reshape(shape), rolling.reshape(shape), lam.reshape(shape),

@@ -223,7 +223,8 @@ class GearTrain:
         self.released = released
         self.engaged = tuple(e for e in tr.gears[self.gear] if e not in released)
         self.one_way = tuple(e for e in self.engaged if tr.shift_elements[e].one_way)
-        self.__dict__.pop("_idle_members", None)  # cached from the shafts of a state
+        for cached in ("_idle_members", "_gear_carrier_shafts"):  # from the shafts of a state
+            self.__dict__.pop(cached, None)
         self._build_shafts()
         self._build_kinematics()
         self._build_torque_system()
@@ -715,26 +716,31 @@ class GearTrain:
         react losses elsewhere would otherwise be evaluated at a near-zero load, where the EHL
         rolling-loss laws (almost load independent) are outside their validity."""
         tol = 1e-9 * np.abs(known_torque)
-        out = np.zeros((len(self.mesh_rows), lam.shape[1]), dtype=bool)
-        for j, row in enumerate(self.mesh_rows):
-            mesh = row.mesh
-            wa = rel[mesh.gear_a.member]
-            tau = lam[j] * self.mesh_member_torque[j][mesh.gear_a.member]
-            out[j] = (np.abs(tau) > tol) & (wa != 0.0)
-        return out
+        tau = lam * self._torque_on_a[:, None]
+        return (np.abs(tau) > tol) & (self._gear_a_speeds(rel, lam.shape[1]) != 0.0)
+
+    def _gear_a_speeds(self, rel: dict[str, np.ndarray], npts: int) -> np.ndarray:
+        """(n_mesh, n): speed of each mesh's gear a relative to its carrier."""
+        return np.array([rel[row.mesh.gear_a.member] for row in self.mesh_rows]).reshape(
+            len(self.mesh_rows), npts)
 
     # ---------------------------------------------------------------- losses
     def _relative_speeds(self, shaft_speed: np.ndarray) -> dict[str, np.ndarray]:
         """ω_member − ω_carrier of every gear, with round-off of a locked stage (e.g. 1e-14
         rad/s) set to 0. Speeds do not change during the iteration: computed once per solve."""
+        members, gear_shaft, carrier_shaft = self._gear_carrier_shafts
         scale = np.max(np.abs(shaft_speed), axis=0)
-        out = {}
-        for st in self.transmission.stages:
-            wc = shaft_speed[self.member_shaft[st.carrier]]
-            for g in st.gears:
-                rel = shaft_speed[self.member_shaft[g.member]] - wc
-                out[g.member] = np.where(np.abs(rel) <= 1e-12 * scale, 0.0, rel)
-        return out
+        rel = shaft_speed[gear_shaft] - shaft_speed[carrier_shaft]
+        rel = np.where(np.abs(rel) <= 1e-12 * scale, 0.0, rel)
+        return dict(zip(members, rel))
+
+    @cached_property
+    def _gear_carrier_shafts(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """Every gear member of every stage, with its shaft and its carrier's shaft."""
+        pairs = [(g.member, self.member_shaft[g.member], self.member_shaft[st.carrier])
+                 for st in self.transmission.stages for g in st.gears]
+        return ([m for m, _, _ in pairs], np.array([s for _, s, _ in pairs], dtype=int),
+                np.array([c for _, _, c in pairs], dtype=int))
 
     @cached_property
     def _pitch_radius(self) -> np.ndarray:
@@ -923,11 +929,7 @@ class GearTrain:
     def _driving_a(self, lam, rel) -> np.ndarray:
         """(n_mesh, n) bool: gear a drives the mesh in the carrier frame (the power the mesh
         delivers to it, τ_a (ω_a − ω_c), is negative)."""
-        out = np.zeros((len(self.mesh_rows), lam.shape[1]), dtype=bool)
-        for j, row in enumerate(self.mesh_rows):
-            a = row.mesh.gear_a.member
-            out[j] = lam[j] * self.mesh_member_torque[j][a] * rel[a] < 0
-        return out
+        return lam * self._torque_on_a[:, None] * self._gear_a_speeds(rel, lam.shape[1]) < 0
 
     def _loss_torques(self, losses: "_Losses", shaft_speed, drive_a,
                       allocation: str = DEFAULT_LOSS_ALLOCATION) -> dict[str, np.ndarray]:
@@ -1107,6 +1109,14 @@ def _merge(values: list, idxs: list[np.ndarray], n: int):
 SOLVE_BLOCK_POINTS = 128
 
 
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` (sorted point indices) as a slice where it is one contiguous run (indexing with
+    it then gives views, and assigning through it needs no fancy indexing), else itself."""
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
 class _Iterate:
     """The fixed-point iteration of one :meth:`GearTrain.solve` (paper §2.3) over n points.
 
@@ -1186,35 +1196,44 @@ class _Iterate:
     def _prepare(self, idx):
         """Loss evaluators of the meshes and bearings that lose anything at the points idx."""
         model, rows = self.model, self.train.mesh_rows
-        used = [j for j in range(len(rows)) if self.active[j, idx].any()]
+        used = np.flatnonzero(self.active[:, idx].any(axis=1))
         prep_m = prep_b = None
-        if used:
-            temp = np.broadcast_to(self.temp[idx], (len(used), idx.size))
+        if used.size:
+            temp = np.broadcast_to(self.temp[idx], (used.size, idx.size))
             prep_m = model.prepare_meshes([rows[j].mesh for j in used],
                                           self.omega_a[used][:, idx], self.omega_b[used][:, idx],
                                           temp, self.active[used][:, idx])
-        flag = self.unloaded_stage_bearing_loss
-        ev = [i for i in range(len(self.planets)) if flag or self.carries[i, idx].any()]
-        if ev:
+        if self.unloaded_stage_bearing_loss:
+            ev = np.arange(len(self.planets))
+        else:
+            ev = np.flatnonzero(self.carries[:, idx].any(axis=1))
+        if ev.size:
             prep_b = model.prepare_bearings([self.planets[i][0] for i in ev],
                                             [self.planets[i][0].bearing for i in ev],
                                             self.omega_planet[ev][:, idx],
                                             self.omega_carrier[ev][:, idx], self.temp[idx])
-        return (used, prep_m), (ev, prep_b)
+        # evaluating every mesh / bearing: the results need no scatter
+        all_m = used.size == len(rows)
+        all_b = ev.size == len(self.planets)
+        return (used, prep_m, all_m), (ev, prep_b, all_b)
+
+    #: per-point arrays that :meth:`evaluate` stores (the losses and their outputs)
+    _LOSS_FIELDS = ("sliding", "rolling", "film", "mu", "bearing", "bearing_film")
 
     def evaluate(self, idx, prepared=None):
         """Losses at the current state of the points idx (stored), relaxed with each point's β
         (:attr:`beta`, 1 = plain); returns the component losses (n_comp, len(idx))."""
         train = self.train
-        lam = self.state[:len(train.mesh_rows), idx]
+        at = _as_slice(idx)  # a run of points: views instead of copies
+        lam = self.state[:len(train.mesh_rows), at]
         torque_a, ft = train.mesh_forces(lam)
-        loads = train._planet_loads(lam, self.carrier_speed_squared[:, idx])
-        self.torque_a[:, idx], self.tangential_force[:, idx] = torque_a, ft
-        self.radial_load[:, idx] = loads
+        loads = train._planet_loads(lam, self.carrier_speed_squared[:, at])
+        self.torque_a[:, at], self.tangential_force[:, at] = torque_a, ft
+        self.radial_load[:, at] = loads
         if prepared is None:
             return None
-        (used, prep_m), (ev, prep_b) = prepared
-        if prep_m is not None and len(used) == lam.shape[0]:  # every mesh: no scatter
+        (used, prep_m, all_m), (ev, prep_b, all_b) = prepared
+        if all_m:
             sl, ro, film, mu = prep_m.evaluate(ft, torque_a)
         else:
             sl, ro = np.zeros(lam.shape), np.zeros(lam.shape)
@@ -1222,57 +1241,58 @@ class _Iterate:
             if prep_m is not None:
                 sl[used], ro[used], film[used], mu[used] = prep_m.evaluate(ft[used],
                                                                            torque_a[used])
-        if prep_b is not None and len(ev) == loads.shape[0]:
+        if all_b:
             bt, bfilm = prep_b.evaluate(loads)
         else:
             bt, bfilm = np.zeros(loads.shape), np.full(loads.shape, np.nan)
             if prep_b is not None:
                 bt[ev], bfilm[ev] = prep_b.evaluate(loads[ev])
             if not self.unloaded_stage_bearing_loss:
-                carries = self.carries[:, idx]
+                carries = self.carries[:, at]
                 bt, bfilm = np.where(carries, bt, 0.0), np.where(carries, bfilm, np.nan)
         new = [sl, ro, film, mu, bt, bfilm]
-        names = ("sliding", "rolling", "film", "mu", "bearing", "bearing_film")
-        beta = self.beta[idx]
+        beta = self.beta[at]
         relaxed = beta < 1.0
         if relaxed.any():
-            new = [np.where(relaxed, (1.0 - beta) * getattr(self, k)[:, idx] + beta * v, v)
-                   for k, v in zip(names, new)]
-        for k, v in zip(names, new):
-            getattr(self, k)[:, idx] = v
-        return np.vstack([new[0] + new[1], new[4]])
+            new = [np.where(relaxed, (1.0 - beta) * getattr(self, k)[:, at] + beta * v, v)
+                   for k, v in zip(self._LOSS_FIELDS, new)]
+        for k, v in zip(self._LOSS_FIELDS, new):
+            getattr(self, k)[:, at] = v
+        return np.concatenate([new[0] + new[1], new[4]])
 
     def run(self, block, torque_tolerance, max_iterations):
         todo = block
         prepared = self._prepare(todo)
         for iteration in range(1, max_iterations + 1):
             p = self.evaluate(todo, prepared)
-            new_state = self.state0[:, todo] + np.einsum("nsc,cn->sn", self.state_jac[todo], p)
-            beta = self.beta[todo]
+            at = _as_slice(todo)
+            new_state = self.state0[:, at] + np.einsum("nsc,cn->sn", self.state_jac[at], p)
+            beta = self.beta[at]
             # the true fixed-point residual G(x) − x: a relaxed step moved β of it
-            step = (new_state - self.state[:, todo]) / beta
+            step = (new_state - self.state[:, at]) / beta
             res = np.max(np.abs(step), axis=0)
-            self.state[:, todo] = new_state
-            self.residual[todo] = res
-            self.point_iterations[todo] = iteration
+            self.state[:, at] = new_state
+            self.residual[at] = res
+            self.point_iterations[at] = iteration
             done = res <= torque_tolerance
             if iteration >= RELAXATION_AFTER:
                 # overshoot: the residual turned against the previous one
                 overshoot = (beta < 1.0) & (np.einsum("sn,sn->n", step,
-                                                      self.last_residual[:, todo]) < 0.0)
-                self.beta[todo] = np.where(beta == 1.0, RELAXATION,
-                                           np.where(overshoot, np.maximum(0.5 * beta,
-                                                                          MIN_RELAXATION), beta))
-            self.last_residual[:, todo] = step
-            self.converged[todo[done]] = True
+                                                      self.last_residual[:, at]) < 0.0)
+                self.beta[at] = np.where(beta == 1.0, RELAXATION,
+                                         np.where(overshoot, np.maximum(0.5 * beta,
+                                                                        MIN_RELAXATION), beta))
+            self.last_residual[:, at] = step
             if done.all():
+                self.converged[at] = True
                 break
             if done.any():
+                self.converged[todo[done]] = True
                 keep = np.flatnonzero(~done)
                 todo = todo[keep]
-                (used, prep_m), (ev, prep_b) = prepared
-                prepared = ((used, prep_m.take(keep) if prep_m is not None else None),
-                            (ev, prep_b.take(keep) if prep_b is not None else None))
+                (used, prep_m, all_m), (ev, prep_b, all_b) = prepared
+                prepared = ((used, prep_m.take(keep) if prep_m is not None else None, all_m),
+                            (ev, prep_b.take(keep) if prep_b is not None else None, all_b))
 
     def member_loss_torques(self) -> dict[str, np.ndarray]:
         p = np.vstack([self.sliding + self.rolling, self.bearing])
