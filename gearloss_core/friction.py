@@ -151,9 +151,17 @@ def viscous_friction_coefficient(sliding_velocity, film_thickness, mean_pressure
     """
     h = np.asarray(film_thickness, dtype=float)
     pm = np.asarray(mean_pressure, dtype=float)
+    gamma = np.asarray(limiting_shear_coefficient, dtype=float)
+    if (pm > 0.0).all() and (h > 0.0).all():
+        # every contact loaded and with a film (the solver's case): the guards below select
+        # these same values
+        with np.errstate(over="ignore"):
+            tau = eyring_shear_stress(pressure_viscosity, np.abs(sliding_velocity) / h,
+                                      eyring_stress, gamma * pm)
+        if np.isfinite(tau).all():
+            return tau / pm
     ok_p = pm > 0.0
     safe_p = np.where(ok_p, pm, 1.0)
-    gamma = np.asarray(limiting_shear_coefficient, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         rate = np.where(h > 0.0, np.abs(sliding_velocity) / np.where(h > 0.0, h, 1.0), np.inf)
         tau = eyring_shear_stress(pressure_viscosity, rate, eyring_stress, gamma * safe_p)
@@ -169,7 +177,8 @@ def mixed_friction_coefficient(asperity_share, boundary_friction, viscous_fricti
     Johnson, Greenwood & Poon (1972) (load sharing); weighting as in Zhou & Hoeprich (1991) and
     "Lubricants" 11 (2023) 369, eq. (36).
     """
-    phi = np.clip(np.asarray(asperity_share, dtype=float), 0.0, 1.0)
+    # clip as minimum(maximum()): the same values (NaN stays NaN) at less call overhead
+    phi = np.minimum(np.maximum(np.asarray(asperity_share, dtype=float), 0.0), 1.0)
     return phi * boundary_friction + (1.0 - phi) * np.asarray(viscous_friction, dtype=float)
 
 

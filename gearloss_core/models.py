@@ -687,7 +687,9 @@ class _PreparedContactMeshes:
             h_c = self.h_c1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[0]).ravel()[group]
             h_min = self.h_min1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[1]).ravel()[group]
         if self.thermal:
-            phi_t = np.clip((1.0 - self.gupta_slope * p_h) / self.gupta_den, 0.0, 1.0)
+            # clip to [0, 1] (as minimum(maximum()), the same values at less call overhead)
+            phi_t = np.minimum(np.maximum((1.0 - self.gupta_slope * p_h) / self.gupta_den,
+                                          0.0), 1.0)
         else:
             phi_t = np.ones_like(p_h)
         if self.model.thermal_reduction:

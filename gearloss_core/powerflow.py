@@ -700,13 +700,15 @@ class GearTrain:
     def stage_carries(self, active: np.ndarray) -> np.ndarray:
         """(n_stage, n) bool: the stage has a mesh that carries torque (``active``, from
         :meth:`_active_meshes`), in the order of ``transmission.stages``."""
-        rows = self.__dict__.get("_stage_mesh_rows")
-        if rows is None:
-            rows = self._stage_mesh_rows = [
-                np.array([j for j, row in enumerate(self.mesh_rows) if row.stage is st],
-                         dtype=int) for st in self.transmission.stages]
+        rows = self._stage_mesh_rows
         return np.array([active[r].any(axis=0) if r.size else np.zeros(active.shape[1], bool)
                          for r in rows]).reshape(len(rows), active.shape[1])
+
+    @cached_property
+    def _stage_mesh_rows(self) -> list[np.ndarray]:
+        """Per stage (``transmission.stages`` order), the indices of its mesh rows."""
+        return [np.array([j for j, row in enumerate(self.mesh_rows) if row.stage is st],
+                         dtype=int) for st in self.transmission.stages]
 
     def _active_meshes(self, lam, rel, known_torque) -> np.ndarray:
         """(n_mesh, n) bool: the mesh carries torque and has relative motion in the LOSSLESS
@@ -1498,17 +1500,18 @@ class PowerFlowResult:
         member_speeds = {m: shaft_speed[s] for m, s in train.member_shaft.items()}
         # External torque on each member closes that member's balance: T = −(mesh + loss torques).
         # For a planet (unconnected, Eq. 8a) this is zero to round-off: a check, not an input.
-        member_mesh = train._member_mesh_torque @ lam
-        member_torques = {m: -(member_mesh[i] + loss_torque[m])
-                          for i, m in enumerate(train.member_shaft)}
+        # (einsum, not a BLAS matrix product: no thread pool wake-up for a tiny product)
+        member_mesh = np.einsum("mj,jn->mn", train._member_mesh_torque, lam)
+        loss_rows = np.array([loss_torque[m] for m in train.member_shaft]).reshape(
+            member_mesh.shape)
+        member_torques = dict(zip(train.member_shaft, -(member_mesh + loss_rows)))
         brake_torques = {b.name: brake[k] for k, b in enumerate(train.brakes)}
         stages = []
-        for st in train.transmission.stages:
+        for st, rows in zip(train.transmission.stages, train._stage_mesh_rows):
             meshes = {}
             loaded = np.zeros(npts, dtype=bool)
-            for j, row in enumerate(train.mesh_rows):
-                if row.stage is not st:
-                    continue
+            for j in rows:
+                row = train.mesh_rows[j]
                 ms, ml = losses.mesh_states[j], losses.mesh_losses[j]
                 n = st.planets
                 meshes[mesh_key(st, row.mesh)] = MeshResult(
