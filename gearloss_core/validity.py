@@ -302,6 +302,14 @@ def _as1d(x, n: int, dtype) -> np.ndarray:
     return a
 
 
+def _is_one_of(values: np.ndarray, choices: list[int]) -> np.ndarray:
+    """``np.isin(values, choices)``; for a short series by direct comparison (isin's set
+    machinery costs more than a one-point check)."""
+    if values.size > 1024:
+        return np.isin(values, choices)
+    return (values[:, None] == np.asarray(choices, dtype=values.dtype)).any(axis=1)
+
+
 def check_samples(limits: OperatingLimits, gears, speeds, torques, oil_temps_c,
                   known_gears: Iterable[int | str], shifting=None, *, gear_age_s=None,
                   oil_temperature_age_s=None, timeouts: Timeouts | None = None,
@@ -376,7 +384,8 @@ def check_samples(limits: OperatingLimits, gears, speeds, torques, oil_temps_c,
         mark(shift, Status.SHIFT_IN_PROGRESS, SHIFTING)
         # named range gears ("L", "M1") cannot be selected by an integer gear signal
         known = sorted(int(k) for k in known_gears if not isinstance(k, str))
-        mark(~np.isin(g, known), Status.UNKNOWN_GEAR, lambda i: unknown_gear(int(g[i]), known))
+        mark(~_is_one_of(g, known), Status.UNKNOWN_GEAR,
+             lambda i: unknown_gear(int(g[i]), known))
         if oil_temperature_age_s is not None:
             ta = _as1d(oil_temperature_age_s, n, float)
             gone = np.isnan(ta) | (np.abs(ta) > timeouts.oil_temperature_timeout_s)
