@@ -281,15 +281,22 @@ class PreparedMeshLosses:
         sliding, rolling, min_film_parameter, mean_friction_coefficient : numpy.ndarray
             W, W, −, −; each (k, n).
         """
+        sliding, rolling, outputs = self.evaluate_losses(tangential_force, torque_a)
+        return (sliding, rolling) + outputs()
+
+    def evaluate_losses(self, tangential_force, torque_a):
+        """(sliding, rolling, outputs) of :meth:`evaluate`, with ``outputs()`` returning its
+        (min_film_parameter, mean_friction_coefficient): a model may defer these to the
+        iteration's last step (the solver calls this)."""
         states = [MeshOperatingState(self.omega_a[j], self.omega_b[j], torque_a[j],
                                      tangential_force[j], self.oil_temperature_c[j])
                   for j in range(len(self.meshes))]
         out = self.model.mesh_losses(self.meshes, states)
         a = self.active
+        film = np.where(a, [m.min_film_parameter for m in out], np.nan)
+        mu = np.where(a, [m.mean_friction_coefficient for m in out], np.nan)
         return (np.where(a, [m.sliding for m in out], 0.0),
-                np.where(a, [m.rolling for m in out], 0.0),
-                np.where(a, [m.min_film_parameter for m in out], np.nan),
-                np.where(a, [m.mean_friction_coefficient for m in out], np.nan))
+                np.where(a, [m.rolling for m in out], 0.0), lambda: (film, mu))
 
 
 class PreparedBearingLosses:

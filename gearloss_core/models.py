@@ -702,6 +702,13 @@ class _PreparedContactMeshes:
     def evaluate(self, tangential_force, torque_a=None):
         """(sliding, rolling, min_film_parameter, mean_friction_coefficient) of ONE mesh of
         each kind, each (k, n): the sums of Eqs. 14/16 over the contact grid."""
+        sliding, rolling, outputs = self.evaluate_losses(tangential_force, torque_a)
+        return (sliding, rolling) + outputs()
+
+    def evaluate_losses(self, tangential_force, torque_a=None):
+        """(sliding, rolling, outputs): the losses of :meth:`evaluate`, and a function that
+        returns its (min_film_parameter, mean_friction_coefficient) from the same contact
+        state (the solver's iteration needs them only at a point's last step)."""
         model = self.model
         c = self.context(tangential_force)
         n, k, group, q, w = self.n, self.k, self.group, c["q"], c["w"]
@@ -720,17 +727,20 @@ class _PreparedContactMeshes:
         n_pos = model.positions
         sums = self.sums
         mu_qw = mu * qw
+        shape = (k, n)
         sliding = sums.add(mu_qw * c["u_s"]) / n_pos
         rolling = sums.add(psi * w) / n_pos
-        total_qw = sums.add(qw)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            mean_mu = np.where(total_qw > 0, sums.add(mu_qw)
-                               / np.where(total_qw > 0, total_qw, 1.0), np.nan)
-        lam = sums.minimum(c["h_min"] / c["sco"])
-        lam = np.where(np.isfinite(lam), lam, np.nan)
-        shape = (k, n)
-        return (sliding.reshape(shape), rolling.reshape(shape), lam.reshape(shape),
-                mean_mu.reshape(shape))
+
+        def outputs():
+            total_qw = sums.add(qw)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                mean_mu = np.where(total_qw > 0, sums.add(mu_qw)
+                                   / np.where(total_qw > 0, total_qw, 1.0), np.nan)
+            lam = sums.minimum(c["h_min"] / c["sco"])
+            lam = np.where(np.isfinite(lam), lam, np.nan)
+            return lam.reshape(shape), mean_mu.reshape(shape)
+
+        return sliding.reshape(shape), rolling.reshape(shape), outputs
 
 
 class _PreparedContactBearings:

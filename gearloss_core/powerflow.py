@@ -1111,6 +1111,18 @@ def _merge(values: list, idxs: list[np.ndarray], n: int):
 SOLVE_BLOCK_POINTS = 128
 
 
+def _deferred_mesh_losses(prepared, tangential_force, torque_a):
+    """(sliding, rolling, outputs) of a prepared mesh-loss evaluator, with ``outputs()`` giving
+    (min_film_parameter, mean_friction_coefficient) (:meth:`~gearloss_core.lossmodel.
+    PreparedMeshLosses.evaluate_losses`; an evaluator with ``evaluate`` only gets them
+    computed at once)."""
+    deferred = getattr(prepared, "evaluate_losses", None)
+    if deferred is not None:
+        return deferred(tangential_force, torque_a)
+    sliding, rolling, film, mu = prepared.evaluate(tangential_force, torque_a)
+    return sliding, rolling, lambda: (film, mu)
+
+
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
     """``idx`` (sorted point indices) as a slice where it is one contiguous run (indexing with
     it then gives views, and assigning through it needs no fancy indexing), else itself."""
@@ -1173,6 +1185,7 @@ class _Iterate:
         self.radial_load, self.bearing = z_planet.copy(), z_planet.copy()
         self.bearing_film = np.full_like(z_planet, np.nan)
         self.beta = np.ones(n)  # relaxation factor per point (1: plain step)
+        self._pending_outputs = None  # deferred film/μ outputs of the last evaluation
         self.last_residual = np.zeros_like(state)  # G(x) − x of the previous step
         # loss Jacobians per pattern of driving gears, scaled by 1/ω_I (0 at standstill)
         if n == 1:  # np.unique(axis=0) costs more than a whole iteration of one point
@@ -1236,13 +1249,13 @@ class _Iterate:
             return None
         (used, prep_m, all_m), (ev, prep_b, all_b) = prepared
         if all_m:
-            sl, ro, film, mu = prep_m.evaluate(ft, torque_a)
+            sl, ro, mesh_outputs = _deferred_mesh_losses(prep_m, ft, torque_a)
         else:
             sl, ro = np.zeros(lam.shape), np.zeros(lam.shape)
-            film, mu = np.full(lam.shape, np.nan), np.full(lam.shape, np.nan)
+            mesh_outputs = None
             if prep_m is not None:
-                sl[used], ro[used], film[used], mu[used] = prep_m.evaluate(ft[used],
-                                                                           torque_a[used])
+                sl[used], ro[used], mesh_outputs = _deferred_mesh_losses(prep_m, ft[used],
+                                                                         torque_a[used])
         if all_b:
             bt, bfilm = prep_b.evaluate(loads)
         else:
@@ -1252,15 +1265,45 @@ class _Iterate:
             if not self.unloaded_stage_bearing_loss:
                 carries = self.carries[:, at]
                 bt, bfilm = np.where(carries, bt, 0.0), np.where(carries, bfilm, np.nan)
-        new = [sl, ro, film, mu, bt, bfilm]
+        new = {"sliding": sl, "rolling": ro, "bearing": bt, "bearing_film": bfilm}
         beta = self.beta[at]
         relaxed = beta < 1.0
-        if relaxed.any():
-            new = [np.where(relaxed, (1.0 - beta) * getattr(self, k)[:, at] + beta * v, v)
-                   for k, v in zip(self._LOSS_FIELDS, new)]
-        for k, v in zip(self._LOSS_FIELDS, new):
+        if relaxed.any():  # the film and friction outputs are current from the step before
+            new.update(zip(("film", "mu"), self._mesh_outputs(mesh_outputs, used, all_m,
+                                                              lam.shape)))
+            new = {k: np.where(relaxed, (1.0 - beta) * getattr(self, k)[:, at] + beta * v, v)
+                   for k, v in new.items()}
+            self._pending_outputs = None
+        else:
+            self._pending_outputs = (mesh_outputs, used, all_m, lam.shape)
+        for k, v in new.items():
             getattr(self, k)[:, at] = v
-        return np.concatenate([new[0] + new[1], new[4]])
+        return np.concatenate([new["sliding"] + new["rolling"], new["bearing"]])
+
+    @staticmethod
+    def _mesh_outputs(mesh_outputs, used, all_m, shape):
+        """(min film parameter, mean μ) per mesh, (n_mesh, n), from an evaluation's deferred
+        ``outputs`` (NaN for the meshes not evaluated)."""
+        if all_m:
+            return mesh_outputs()
+        film, mu = np.full(shape, np.nan), np.full(shape, np.nan)
+        if mesh_outputs is not None:
+            film[used], mu[used] = mesh_outputs()
+        return film, mu
+
+    def _store_outputs(self, todo, at, finishing):
+        """Store the film and friction outputs of the last evaluation (deferred in
+        :meth:`evaluate`: the iteration does not use them) for the points of ``todo`` whose
+        last evaluation it may be (``finishing``, bool)."""
+        if self._pending_outputs is None or not finishing.any():
+            return
+        film, mu = self._mesh_outputs(*self._pending_outputs)
+        self._pending_outputs = None
+        if finishing.all():
+            self.film[:, at], self.mu[:, at] = film, mu
+        else:
+            self.film[:, todo[finishing]] = film[:, finishing]
+            self.mu[:, todo[finishing]] = mu[:, finishing]
 
     def run(self, block, torque_tolerance, max_iterations):
         todo = block
@@ -1285,6 +1328,13 @@ class _Iterate:
                                          np.where(overshoot, np.maximum(0.5 * beta,
                                                                         MIN_RELAXATION), beta))
             self.last_residual[:, at] = step
+            # Outputs of this step for the points that leave the loop now, and for every point
+            # from the step before relaxation may start on (a relaxed step blends them with
+            # the previous step's).
+            if iteration >= RELAXATION_AFTER or iteration == max_iterations:
+                self._store_outputs(todo, at, np.ones(done.shape, dtype=bool))
+            else:
+                self._store_outputs(todo, at, done)
             if done.all():
                 self.converged[at] = True
                 break
