@@ -605,7 +605,6 @@ class GearTrain:
                 f"gear {gear_label(self.gear)}: power flow did not converge in "
                 f"{max_iterations} iterations (residual {residual[bad]:.3g} N·m at point {bad}: "
                 f"{w_in[bad]:.4g} rad/s, {t_known[bad]:.4g} N·m)")
-        losses = it.losses()
         loss_torque = it.member_loss_torques()
         if spin is not None:
             loss_torque = {m: t + drag_torque[m] for m, t in loss_torque.items()}
@@ -615,7 +614,7 @@ class GearTrain:
         else:
             t_in, t_out = unknown, t_known
         res = PowerFlowResult._build(self, model, w_in, t_in, t_out, temp, lam, brake,
-                                     shaft_speed, losses, loss_torque, iterations, converged,
+                                     shaft_speed, it, loss_torque, iterations, converged,
                                      residual, active)
         res.point_iterations = point_iterations
         res.loss_allocation = loss_allocation
@@ -703,6 +702,11 @@ class GearTrain:
         rows = self._stage_mesh_rows
         return np.array([active[r].any(axis=0) if r.size else np.zeros(active.shape[1], bool)
                          for r in rows]).reshape(len(rows), active.shape[1])
+
+    @cached_property
+    def _mesh_branches(self) -> np.ndarray:
+        """Per mesh row, the planet branches of its stage (meshes of that kind)."""
+        return np.array([row.stage.planets for row in self.mesh_rows], dtype=float)
 
     @cached_property
     def _stage_mesh_rows(self) -> list[np.ndarray]:
@@ -1351,19 +1355,6 @@ class _Iterate:
         lt = np.einsum("nmc,cn->mn", self.member_jac, p)
         return {m: lt[i] for i, m in enumerate(self.train._member_names)}
 
-    def losses(self) -> "_Losses":
-        rows, temp = self.train.mesh_rows, self.temp
-        return _Losses(
-            [MeshOperatingState(self.omega_a[j], self.omega_b[j], self.torque_a[j],
-                                self.tangential_force[j], temp) for j in range(len(rows))],
-            [MeshLoss(self.sliding[j], self.rolling[j], self.film[j], self.mu[j])
-             for j in range(len(rows))],
-            {pm: BearingOperatingState(self.omega_planet[i], self.omega_carrier[i],
-                                       self.radial_load[i], temp)
-             for i, (_, pm) in enumerate(self.planets)},
-            {pm: BearingLoss(self.bearing[i], self.bearing_film[i])
-             for i, (_, pm) in enumerate(self.planets)})
-
 
 @dataclass
 class _Losses:
@@ -1545,7 +1536,7 @@ class PowerFlowResult:
 
     @classmethod
     def _build(cls, train: GearTrain, model, w_in, t_in, t_out, temp, lam, brake, shaft_speed,
-               losses: _Losses, loss_torque, iterations, converged, residual, active):
+               it: "_Iterate", loss_torque, iterations, converged, residual, active):
         npts = w_in.size
         member_speeds = {m: shaft_speed[s] for m, s in train.member_shaft.items()}
         # External torque on each member closes that member's balance: T = −(mesh + loss torques).
@@ -1556,31 +1547,30 @@ class PowerFlowResult:
             member_mesh.shape)
         member_torques = dict(zip(train.member_shaft, -(member_mesh + loss_rows)))
         brake_torques = {b.name: brake[k] for k, b in enumerate(train.brakes)}
+        # losses of all meshes of a kind: the stage's planet branches times one mesh's
+        branches = train._mesh_branches[:, None]
+        sliding_w, rolling_w = branches * it.sliding, branches * it.rolling
         stages = []
+        first_pin = 0
         for st, rows in zip(train.transmission.stages, train._stage_mesh_rows):
             meshes = {}
             loaded = np.zeros(npts, dtype=bool)
             for j in rows:
-                row = train.mesh_rows[j]
-                ms, ml = losses.mesh_states[j], losses.mesh_losses[j]
-                n = st.planets
-                meshes[mesh_key(st, row.mesh)] = MeshResult(
-                    name=row.mesh.name, kind=row.mesh.kind, count=n, torque_a=ms.torque_a,
-                    tangential_force=ms.tangential_force, relative_speed_a=ms.omega_a,
-                    sliding_w=n * np.asarray(ml.sliding, dtype=float),
-                    rolling_w=n * np.asarray(ml.rolling, dtype=float),
-                    min_film_parameter=np.asarray(ml.min_film_parameter, dtype=float),
-                    mean_friction_coefficient=np.asarray(ml.mean_friction_coefficient,
-                                                         dtype=float))
+                mesh = train.mesh_rows[j].mesh
+                meshes[mesh_key(st, mesh)] = MeshResult(
+                    name=mesh.name, kind=mesh.kind, count=st.planets, torque_a=it.torque_a[j],
+                    tangential_force=it.tangential_force[j], relative_speed_a=it.omega_a[j],
+                    sliding_w=sliding_w[j], rolling_w=rolling_w[j],
+                    min_film_parameter=it.film[j], mean_friction_coefficient=it.mu[j])
                 loaded |= active[j]
             bw = np.zeros(npts)
             load = np.zeros(npts)
             film = np.full(npts, np.nan)
-            for pm in st.pin_members:
-                bl = losses.bearing_losses[pm]
-                bw = bw + st.planets * np.asarray(bl.total, dtype=float)
-                load = np.fmax(load, losses.bearing_states[pm].radial_load)
-                film = np.fmin(film, np.asarray(bl.min_film_parameter, dtype=float))
+            for i in range(first_pin, first_pin + len(st.pin_members)):
+                bw = bw + st.planets * it.bearing[i]
+                load = np.fmax(load, it.radial_load[i])
+                film = np.fmin(film, it.bearing_film[i])
+            first_pin += len(st.pin_members)
             wc = member_speeds[st.carrier]
             wp = member_speeds[st.planet_members[0]] - wc
             stages.append(StageResult(name=st.name, meshes=meshes, bearings_w=bw,
