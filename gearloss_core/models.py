@@ -170,7 +170,9 @@ class _ContactModel(LossModel):
             slope, den = ehl.thermal_reduction_gupta_terms(
                 u_r, srr, ep, one, one, self.lubricant.thermal_conductivity)
             f_l = ehl.rolling_traction_goksem_hargreaves(u_r, qn, radius, one, one, ep)
-            factors = dict(u_r=u_r, u_s=u_s, srr=srr, p_h=p_h, half_width=half_width, h_c=h_c,
+            qn_w = qn * stat["w"]
+            factors = dict(qn_w=qn_w, qn_w_us=qn_w * u_s, u_r=u_r, u_s=u_s, srr=srr, p_h=p_h,
+                           half_width=half_width, h_c=h_c,
                            h_min=h_min, gupta_slope=slope, gupta_den_minus_1=den - 1.0,
                            psi=ehl.rolling_loss_density(f_l, ua, ub))
             unit = stat["unit"] = (self.lubricant, factors)
@@ -508,10 +510,10 @@ class _LazyFields(dict):
         self._parent: _LazyFields | None = None
 
     def __missing__(self, key):
-        if self._parent is not None:
-            value = self._parent[key]
-        elif key in self._factories:
+        if key in self._factories:
             value = self._factories[key]()
+        elif self._parent is not None:
+            value = self._parent[key]
         else:
             raise KeyError(key)
         self[key] = value
@@ -523,8 +525,8 @@ class _LazyFields(dict):
         except KeyError:
             return default
 
-    def child(self, **values) -> "_LazyFields":
-        out = _LazyFields()
+    def child(self, factories=None, **values) -> "_LazyFields":
+        out = _LazyFields(**(factories or {}))
         out._parent = self
         out.update(values)
         return out
@@ -646,22 +648,32 @@ class _PreparedContactMeshes:
         if self.thermal:
             loading = beta_mp * eta_speed * speed_mp  # β η0 ω²: L per unit (ũ/ω)²/k
             e_slope, e_den = ehl.GUPTA_LOADING_EXPONENTS
-            self.gupta_slope = pick(unit["gupta_slope"]) * per_segment(loading ** e_slope)
-            self.gupta_den = 1.0 + pick(unit["gupta_den_minus_1"]) * per_segment(
-                loading ** e_den)
+            gupta_slope = pick(unit["gupta_slope"]) * per_segment(loading ** e_slope)
+            gupta_den = 1.0 + pick(unit["gupta_den_minus_1"]) * per_segment(loading ** e_den)
+            # φ_T = (1 − s p_h)/d = 1/d − (s p_h1/d) √F_t
+            self.gupta_inverse_den = 1.0 / gupta_den
+            self.gupta_root_slope = gupta_slope * self.p_h1 / gupta_den
+        speed = per_segment(speed_mp)
+        w, qn_w = pick(stat["w"]), pick(unit["qn_w"])
+        # Σ μ Q w û of a (mesh, point) = F_t Σ μ (q_n w û): the load-independent weight once
+        self.sliding_weight = pick(unit["qn_w_us"]) * speed
+        self.qn_w = qn_w
         self.scaled_rolling = type(model)._rolling_density is _ContactModel._rolling_density
         if self.scaled_rolling:
-            self.psi1 = pick(unit["psi"]) * per_segment(
+            # Ψ w of a segment per F_t^0.0126 (times the thermal factor where it applies)
+            self.psi1_w = pick(unit["psi"]) * per_segment(
                 eta_speed ** ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT
-                * alpha_mp ** ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT * speed_mp)
-        speed = per_segment(speed_mp)
+                * alpha_mp ** ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT * speed_mp) * w * \
+                model.rolling_traction_factor
+            if not model.thermal_rolling:
+                self.rolling1 = self.sums.add(self.psi1_w)
         eta0, alpha = per_segment(eta0_mp), per_segment(alpha_mp)
         # The per-segment fields of the friction and rolling laws, each computed on first use
         # (the EHL friction reads a few of them; the other models others).
         fields = _LazyFields(
             u_a=lambda: pick(stat["ua"]) * speed, u_b=lambda: pick(stat["ub"]) * speed,
             u_r=lambda: pick(unit["u_r"]) * speed, u_s=lambda: pick(unit["u_s"]) * speed,
-            srr=lambda: pick(unit["srr"]), w=lambda: pick(stat["w"]),
+            srr=lambda: pick(unit["srr"]), w=lambda: w,
             radius=lambda: pick(stat["radius"]), e_prime=lambda: pick(stat["e_prime"]),
             rq_a=lambda: pick(stat["rq_a"]), rq_b=lambda: pick(stat["rq_b"]),
             sco=lambda: pick(stat["sco"]), piezoviscous_terms=lambda: _per_segment_terms(
@@ -677,25 +689,33 @@ class _PreparedContactMeshes:
 
     def context(self, tangential_force) -> dict:
         """Per-segment contact state at the tangential forces (k, n), N (the dict the friction
-        and rolling laws of the model read)."""
+        and rolling laws of the model read; fields the EHL friction does not read are computed
+        on first use)."""
         ft = np.asarray(tangential_force, dtype=float)
         group = self.group
-        fte = ft.ravel()[group]
-        root = np.sqrt(ft).ravel()[group]  # once per (mesh, point), not per segment
-        p_h = self.p_h1 * root
+        # the load factors once per (mesh, point), then gathered to the segments
+        root = np.sqrt(ft).ravel()[group]
         with np.errstate(divide="ignore"):  # pairs without a loaded segment may have F_t = 0
-            h_c = self.h_c1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[0]).ravel()[group]
-            h_min = self.h_min1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[1]).ravel()[group]
+            film_c = (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[0]).ravel()[group]
+        p_h = self.p_h1 * root
         if self.thermal:
             # clip to [0, 1] (as minimum(maximum()), the same values at less call overhead)
-            phi_t = np.minimum(np.maximum((1.0 - self.gupta_slope * p_h) / self.gupta_den,
+            phi_t = np.minimum(np.maximum(self.gupta_inverse_den - self.gupta_root_slope * root,
                                           0.0), 1.0)
         else:
             phi_t = np.ones_like(p_h)
+        h_c = self.h_c1 * film_c
         if self.model.thermal_reduction:
-            h_c, h_min = h_c * phi_t, h_min * phi_t
-        c = self.static.child(q=fte * self.qn, p_h=p_h, half_width=self.half_width1 * root,
-                              h_c=h_c, h_min=h_min, phi_t=phi_t)
+            h_c = h_c * phi_t
+
+        def h_min():
+            with np.errstate(divide="ignore"):
+                h = self.h_min1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[1]).ravel()[group]
+            return h * phi_t if self.model.thermal_reduction else h
+
+        c = self.static.child(dict(q=lambda: ft.ravel()[group] * self.qn,
+                                   half_width=lambda: self.half_width1 * root, h_min=h_min),
+                              p_h=p_h, h_c=h_c, phi_t=phi_t)
         c["_ft"] = ft
         return c
 
@@ -711,30 +731,35 @@ class _PreparedContactMeshes:
         state (the solver's iteration needs them only at a point's last step)."""
         model = self.model
         c = self.context(tangential_force)
-        n, k, group, q, w = self.n, self.k, self.group, c["q"], c["w"]
+        ft = c["_ft"].ravel()
         mu = model._friction(c)
-        if self.scaled_rolling:
-            psi = self.psi1 * (c["_ft"] ** ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT).ravel()[group]
-            if model.thermal_rolling:
-                psi = psi * c["phi_t"]
-            psi = psi * model.rolling_traction_factor
+        if self.scaled_rolling:  # Ψ w per F_t^0.0126 (:attr:`psi1_w`)
+            psi_w = self.psi1_w * c["phi_t"] if model.thermal_rolling else self.psi1_w
         else:
-            psi = model._rolling_density(c)
-        if not (np.isfinite(mu).all() and np.isfinite(psi).all()):
-            ok = np.isfinite(mu) & np.isfinite(psi)
-            mu, psi = np.where(ok, mu, 0.0), np.where(ok, psi, 0.0)
-        qw = q * w
+            psi_w = model._rolling_density(c) * c["w"]
+        if not (np.isfinite(mu).all() and np.isfinite(psi_w).all()):
+            ok = np.isfinite(mu) & np.isfinite(psi_w)
+            mu, psi_w = np.where(ok, mu, 0.0), np.where(ok, psi_w, 0.0)
+            rolling_sum = self.sums.add(psi_w)
+        elif self.scaled_rolling and not model.thermal_rolling:
+            rolling_sum = self.rolling1
+        else:
+            rolling_sum = self.sums.add(psi_w)
         n_pos = model.positions
         sums = self.sums
-        mu_qw = mu * qw
-        shape = (k, n)
-        sliding = sums.add(mu_qw * c["u_s"]) / n_pos
-        rolling = sums.add(psi * w) / n_pos
+        shape = (self.k, self.n)
+        # Eq. 14: (1/L) Σ μ Q w û = F_t (1/L) Σ μ (q_n w û); Eq. 16: (1/L) Σ Ψ w
+        sliding = ft * sums.add(mu * self.sliding_weight) / n_pos
+        if self.scaled_rolling:
+            with np.errstate(divide="ignore"):
+                rolling = rolling_sum * ft ** ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT / n_pos
+        else:
+            rolling = rolling_sum / n_pos
 
         def outputs():
-            total_qw = sums.add(qw)
+            total_qw = ft * sums.add(self.qn_w)
             with np.errstate(divide="ignore", invalid="ignore"):
-                mean_mu = np.where(total_qw > 0, sums.add(mu_qw)
+                mean_mu = np.where(total_qw > 0, ft * sums.add(mu * self.qn_w)
                                    / np.where(total_qw > 0, total_qw, 1.0), np.nan)
             lam = sums.minimum(c["h_min"] / c["sco"])
             lam = np.where(np.isfinite(lam), lam, np.nan)
