@@ -394,7 +394,7 @@ class _ContactModel(LossModel):
         props = self._lubricant_properties(temp)
 
         def per_bearing(x):  # (n,) -> (B·n,), bearing-major
-            return np.broadcast_to(x, (n_bear, n)).ravel()
+            return np.concatenate([x] * n_bear)
 
         eta0, alpha, nu, beta_t = (per_bearing(x) for x in (
             props.dynamic_viscosity, props.pressure_viscosity, props.kinematic_viscosity,
@@ -539,8 +539,8 @@ class _GroupSums:
 
     def __init__(self, group: np.ndarray, size: int):
         self.size = size
-        first = np.flatnonzero(np.r_[True, group[1:] != group[:-1]]) if group.size else \
-            np.zeros(0, dtype=np.intp)
+        first = (np.flatnonzero(np.concatenate(([True], group[1:] != group[:-1])))
+                 if group.size else np.zeros(0, dtype=np.intp))
         self.starts, self.present = first, group[first]
         self.every_group = self.present.size == size  # then present == arange(size)
 
@@ -605,7 +605,7 @@ class _PreparedContactMeshes:
         lub = model.lubricant
         if temp.ndim == 2 and temp.strides[0] == 0:  # one temperature per point for all meshes
             props = model._lubricant_properties(temp[0])
-            eta0_mp, alpha_mp, beta_mp = (np.broadcast_to(x, mask.shape) for x in (
+            eta0_mp, alpha_mp, beta_mp = (x[None, :].repeat(self.k, axis=0) for x in (
                 props.dynamic_viscosity, props.pressure_viscosity,
                 props.temperature_viscosity))
         else:  # (k, n): once per mesh and point, not per segment
