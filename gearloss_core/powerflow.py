@@ -704,6 +704,22 @@ class GearTrain:
                          for r in rows]).reshape(len(rows), active.shape[1])
 
     @cached_property
+    def _mesh_keys(self) -> list[str]:
+        """Per mesh row, its key in the stage's results (:func:`mesh_key`)."""
+        return [mesh_key(row.stage, row.mesh) for row in self.mesh_rows]
+
+    @cached_property
+    def _planets(self) -> list[tuple[Stage, str]]:
+        """(stage, pin member) of every planet type, stages in order; and below, the index of
+        each one's stage."""
+        return [(st, pm) for st in self.transmission.stages for pm in st.pin_members]
+
+    @cached_property
+    def _planet_stage_index(self) -> list[int]:
+        stages = self.transmission.stages
+        return [stages.index(st) for st, _ in self._planets]
+
+    @cached_property
     def _mesh_branches(self) -> np.ndarray:
         """Per mesh row, the planet branches of its stage (meshes of that kind)."""
         return np.array([row.stage.planets for row in self.mesh_rows], dtype=float)
@@ -1169,7 +1185,7 @@ class _Iterate:
         n = w_in.size
         rows = train.mesh_rows
         n_mesh = len(rows)
-        self.planets = [(st, pm) for st in train.transmission.stages for pm in st.pin_members]
+        self.planets = train._planets
         self.state0, self.state = state, state.copy()
         self.converged = np.zeros(n, dtype=bool)
         self.residual = np.full(n, np.inf)
@@ -1179,9 +1195,7 @@ class _Iterate:
         self.omega_planet = np.array([rel[pm] for _, pm in self.planets]).reshape(-1, n)
         self.omega_carrier = np.array([shaft_speed[train.member_shaft[st.carrier]]
                                        for st, _ in self.planets]).reshape(-1, n)
-        stage_carries = train.stage_carries(active)
-        stages = train.transmission.stages
-        self.carries = stage_carries[[stages.index(st) for st, _ in self.planets]].reshape(-1, n)
+        self.carries = train.stage_carries(active)[train._planet_stage_index].reshape(-1, n)
         z_mesh, z_planet = np.zeros((n_mesh, n)), np.zeros((len(self.planets), n))
         self.torque_a, self.tangential_force = z_mesh.copy(), z_mesh.copy()
         self.sliding, self.rolling = z_mesh.copy(), z_mesh.copy()
@@ -1557,7 +1571,7 @@ class PowerFlowResult:
             loaded = np.zeros(npts, dtype=bool)
             for j in rows:
                 mesh = train.mesh_rows[j].mesh
-                meshes[mesh_key(st, mesh)] = MeshResult(
+                meshes[train._mesh_keys[j]] = MeshResult(
                     name=mesh.name, kind=mesh.kind, count=st.planets, torque_a=it.torque_a[j],
                     tangential_force=it.tangential_force[j], relative_speed_a=it.omega_a[j],
                     sliding_w=sliding_w[j], rolling_w=rolling_w[j],
