@@ -817,8 +817,9 @@ class _PreparedContactBearings:
         f = np.where(np.isfinite(f), np.abs(f), 0.0)
         factor = self.model.rolling_traction_factor
         if self.model.thermal_rolling:
-            factor = np.clip((1.0 - self.gupta_slope * np.sqrt(f)) / self.gupta_den,
-                             0.0, 1.0) * factor
+            # clip to [0, 1] (as minimum(maximum()), the same values at less call overhead)
+            factor = np.minimum(np.maximum((1.0 - self.gupta_slope * np.sqrt(f))
+                                           / self.gupta_den, 0.0), 1.0) * factor
         total = self.rolling1 * f ** ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT * factor + self.load1 * f
         total = np.where(np.isfinite(total), total, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):   # f = 0: masked below
