@@ -1143,6 +1143,14 @@ def _deferred_mesh_losses(prepared, tangential_force, torque_a):
     return sliding, rolling, lambda: (film, mu)
 
 
+def _rows_at(rows, at):
+    """Index of rows ``rows`` (a slice or indices) at the points ``at`` (a slice or indices)
+    of a (rows, points) array."""
+    if isinstance(rows, slice) or isinstance(at, slice):
+        return rows, at
+    return np.ix_(rows, at)
+
+
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
     """``idx`` (sorted point indices) as a slice where it is one contiguous run (indexing with
     it then gives views, and assigning through it needs no fancy indexing), else itself."""
@@ -1266,48 +1274,35 @@ class _Iterate:
         if prepared is None:
             return None
         (used, prep_m, all_m), (ev, prep_b, all_b) = prepared
-        if all_m:
-            sl, ro, mesh_outputs = _deferred_mesh_losses(prep_m, ft, torque_a)
-        else:
-            sl, ro = np.zeros(lam.shape), np.zeros(lam.shape)
-            mesh_outputs = None
-            if prep_m is not None:
-                sl[used], ro[used], mesh_outputs = _deferred_mesh_losses(prep_m, ft[used],
-                                                                         torque_a[used])
-        if all_b:
-            bt, bfilm = prep_b.evaluate(loads)
-        else:
-            bt, bfilm = np.zeros(loads.shape), np.full(loads.shape, np.nan)
-            if prep_b is not None:
-                bt[ev], bfilm[ev] = prep_b.evaluate(loads[ev])
-            if not self.unloaded_stage_bearing_loss:
-                carries = self.carries[:, at]
+        # Only the rows of the meshes and bearings evaluated are written: the others keep their
+        # initial no-loss values (0 W, NaN film) for the whole block.
+        new = {}
+        mesh_outputs = None
+        mesh_at = _rows_at(slice(None) if all_m else used, at)
+        if prep_m is not None:
+            new["sliding"], new["rolling"], mesh_outputs = _deferred_mesh_losses(
+                prep_m, ft if all_m else ft[used], torque_a if all_m else torque_a[used])
+        bearing_at = _rows_at(slice(None) if all_b else ev, at)
+        if prep_b is not None:
+            bt, bfilm = prep_b.evaluate(loads if all_b else loads[ev])
+            if not all_b and not self.unloaded_stage_bearing_loss:
+                carries = self.carries[bearing_at]
                 bt, bfilm = np.where(carries, bt, 0.0), np.where(carries, bfilm, np.nan)
-        new = {"sliding": sl, "rolling": ro, "bearing": bt, "bearing_film": bfilm}
+            new["bearing"], new["bearing_film"] = bt, bfilm
         beta = self.beta[at]
         relaxed = beta < 1.0
         if relaxed.any():  # the film and friction outputs are current from the step before
-            new.update(zip(("film", "mu"), self._mesh_outputs(mesh_outputs, used, all_m,
-                                                              lam.shape)))
-            new = {k: np.where(relaxed, (1.0 - beta) * getattr(self, k)[:, at] + beta * v, v)
-                   for k, v in new.items()}
+            if mesh_outputs is not None:
+                new["film"], new["mu"] = mesh_outputs()
+            new = {k: np.where(relaxed, (1.0 - beta) * getattr(self, k)[
+                bearing_at if k.startswith("bearing") else mesh_at] + beta * v, v)
+                for k, v in new.items()}
             self._pending_outputs = None
         else:
-            self._pending_outputs = (mesh_outputs, used, all_m, lam.shape)
+            self._pending_outputs = (mesh_outputs, used, all_m)
         for k, v in new.items():
-            getattr(self, k)[:, at] = v
-        return np.concatenate([new["sliding"] + new["rolling"], new["bearing"]])
-
-    @staticmethod
-    def _mesh_outputs(mesh_outputs, used, all_m, shape):
-        """(min film parameter, mean μ) per mesh, (n_mesh, n), from an evaluation's deferred
-        ``outputs`` (NaN for the meshes not evaluated)."""
-        if all_m:
-            return mesh_outputs()
-        film, mu = np.full(shape, np.nan), np.full(shape, np.nan)
-        if mesh_outputs is not None:
-            film[used], mu[used] = mesh_outputs()
-        return film, mu
+            getattr(self, k)[bearing_at if k.startswith("bearing") else mesh_at] = v
+        return np.concatenate([self.sliding[:, at] + self.rolling[:, at], self.bearing[:, at]])
 
     def _store_outputs(self, todo, at, finishing):
         """Store the film and friction outputs of the last evaluation (deferred in
@@ -1315,13 +1310,18 @@ class _Iterate:
         last evaluation it may be (``finishing``, bool)."""
         if self._pending_outputs is None or not finishing.any():
             return
-        film, mu = self._mesh_outputs(*self._pending_outputs)
+        mesh_outputs, used, all_m = self._pending_outputs
         self._pending_outputs = None
+        if mesh_outputs is None:
+            return
+        film, mu = mesh_outputs()
+        rows = slice(None) if all_m else used
         if finishing.all():
-            self.film[:, at], self.mu[:, at] = film, mu
+            self.film[_rows_at(rows, at)], self.mu[_rows_at(rows, at)] = film, mu
         else:
-            self.film[:, todo[finishing]] = film[:, finishing]
-            self.mu[:, todo[finishing]] = mu[:, finishing]
+            cols = todo[finishing]
+            self.film[_rows_at(rows, cols)] = film[:, finishing]
+            self.mu[_rows_at(rows, cols)] = mu[:, finishing]
 
     def run(self, block, torque_tolerance, max_iterations):
         todo = block
