@@ -1223,10 +1223,16 @@ class _Iterate:
         which = np.asarray(which).ravel()
         moving = w_in != 0.0
         w_safe = np.where(moving, w_in, 1.0)[:, None, None]
-        self.member_jac = np.where(moving[:, None, None],
-                                   np.array([m for m, _ in jac])[which] / w_safe, 0.0)
-        self.state_jac = np.where(moving[:, None, None],
-                                  np.array([k for _, k in jac])[which] / w_safe, 0.0)
+        with np.errstate(over="ignore"):
+            member_jac = np.array([m for m, _ in jac])[which] / w_safe
+            state_jac = np.array([k for _, k in jac])[which] / w_safe
+        # A speed so close to zero that 1/ω overflows (a denormal, e.g. 5e-324 rad/s) is
+        # standstill to machine precision, as its losses (which underflow to 0): without this,
+        # inf × 0 gives a NaN state that never converges.
+        moving &= (np.isfinite(member_jac).all(axis=(1, 2))
+                   & np.isfinite(state_jac).all(axis=(1, 2)))
+        self.member_jac = np.where(moving[:, None, None], member_jac, 0.0)
+        self.state_jac = np.where(moving[:, None, None], state_jac, 0.0)
         self.carrier_speed_squared = self.omega_carrier ** 2
 
     def blocks(self):
