@@ -824,7 +824,13 @@ class GearTrain:
               + cf[0][:, None] * carrier_speed_squared)
         fy = (np.einsum("pj,jn->pn", ty, lam) + np.einsum("pj,jn->pn", sy, alam)
               + cf[1][:, None] * carrier_speed_squared)
-        return np.where(known[:, None], np.hypot(fx, fy), np.nan)
+        load = np.hypot(fx, fy)
+        return load if self._planet_geometry_known else np.where(known[:, None], load, np.nan)
+
+    @cached_property
+    def _planet_geometry_known(self) -> bool:
+        """Every planet's force terms are known (:attr:`_planet_force_matrices`)."""
+        return bool(self._planet_force_matrices[-1].all())
 
     @cached_property
     def _planet_force_matrices(self):
