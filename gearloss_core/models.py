@@ -567,7 +567,7 @@ def _per_segment_terms(terms, group):
     (mesh, point) at each evaluated segment (None stays None)."""
     if terms is None:
         return None
-    return tuple(np.ravel(np.broadcast_to(t, np.shape(t)))[group] for t in terms)
+    return tuple(np.ravel(t)[group] for t in terms)
 
 
 class _PreparedContactMeshes:
