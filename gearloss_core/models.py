@@ -151,6 +151,48 @@ class _ContactModel(LossModel):
             cache[key] = cat
         return cache[key]
 
+    def _meshes_unit_factors(self, meshes: tuple) -> dict:
+        """The load-, speed- and oil-state-independent factors of the contact laws at every
+        static entry of :meth:`_meshes_static` (cached with it): the formulas at F_t = 1 N,
+        |ω_a| = 1 rad/s, η0 = 1 Pa·s, α = 1/Pa, β = 1/K (:class:`_PreparedContactMeshes`
+        rescales them)."""
+        stat = self._meshes_static(meshes)
+        unit = stat.get("unit")
+        if unit is None or unit[0] is not self.lubricant:
+            qn, radius, ep = stat["qn"], stat["radius"], stat["e_prime"]
+            ua, ub = stat["ua"], stat["ub"]
+            u_r, u_s = 0.5 * (ua + ub), np.abs(ua - ub)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                srr = np.where(u_r > 0, u_s / np.where(u_r > 0, u_r, 1.0), 0.0)
+            one = np.ones_like(qn)
+            p_h, half_width = ehl.hertz_line_contact(qn, radius, ep)
+            h_c, h_min = ehl.film_thickness_pan_hamrock(u_r, qn, radius, one, one, ep)
+            slope, den = ehl.thermal_reduction_gupta_terms(
+                u_r, srr, ep, one, one, self.lubricant.thermal_conductivity)
+            f_l = ehl.rolling_traction_goksem_hargreaves(u_r, qn, radius, one, one, ep)
+            qn_w = qn * stat["w"]
+            factors = dict(qn_w=qn_w, qn_w_us=qn_w * u_s, u_r=u_r, u_s=u_s, srr=srr, p_h=p_h,
+                           half_width=half_width, h_c=h_c,
+                           h_min=h_min, gupta_slope=slope, gupta_den_minus_1=den - 1.0,
+                           psi=ehl.rolling_loss_density(f_l, ua, ub))
+            unit = stat["unit"] = (self.lubricant, factors)
+        return unit[1]
+
+    def _lubricant_properties(self, temperature_c: np.ndarray):
+        """:meth:`Lubricant.properties` of a few temperatures, memoised (the meshes and
+        bearings of a solve, and the next solve at the same oil temperature, share them)."""
+        t = np.asarray(temperature_c, dtype=float)
+        if t.size > 16:
+            return self.lubricant.properties(t)
+        cache = self.__dict__.setdefault("_properties_cache", {})
+        key = (t.shape, t.tobytes())
+        hit = cache.get(key)
+        if hit is None or hit[0] is not self.lubricant:
+            if len(cache) > 256:
+                cache.clear()
+            hit = cache[key] = (self.lubricant, self.lubricant.properties(t.copy()))
+        return hit[1]
+
     def _mesh_context(self, mesh: Mesh, state: MeshOperatingState) -> dict:
         """Per-segment contact state of one mesh (see :meth:`_meshes_context`), with
         ``scatter(x)`` expanding an entry array back to the (n, L, M) grid (0 elsewhere)."""
@@ -315,6 +357,55 @@ class _ContactModel(LossModel):
                  beta_t=props.temperature_viscosity)
         return bset, c
 
+    def _bearing_unit_factors(self, bearings: tuple) -> dict:
+        """Per bearing (arrays (B,)), cached: Q_max per newton of radial load, its Hertz
+        pressure at the inner race, and at F = 1 N, |ω_p| = 1 rad/s, η0 = 1 Pa·s, α = 1/Pa
+        the EHL race rolling loss of all rollers and the smallest film parameter.
+
+        Σ_j f_l(Q_j) over the rollers is f_l(Q_max) Σ_j (Q_j/Q_max)^0.0126 (a power law of
+        the load), and the smallest film is at the most loaded roller (h_min falls with the
+        load): one contact per race at Q_max, times the bearing's static roller sum
+        (:meth:`_roller_load_sums`)."""
+        cache = self.__dict__.setdefault("_bearing_unit_cache", {})
+        key = tuple(map(id, bearings))
+        hit = cache.get(key)
+        if hit is None:
+            bset, ep, r_i, r_o = self._bearing_geometry(bearings, 1)
+            q_max, roller_sum = np.array([self._roller_load_sums(b) for b in bearings]).T
+            u = brg.planet_bearing_rolling_speed(1.0, bset.inner_race_diameter,
+                                                 bset.outer_race_diameter)
+            one = np.ones(len(bearings))
+            rolling_max, film = brg.ehl_race_rolling_loss(
+                q_max[:, None, None], bset.roller_length, u, r_i, r_o, one, one, ep,
+                bset.roughness_rq, bset.roughness_rq, 1.0)
+            p_h = ehl.hertz_line_contact(q_max / bset.roller_length, r_i, ep)[0]
+            hit = cache[key] = (bearings, dict(rolling=rolling_max * roller_sum, film=film,
+                                               p_h=p_h))
+        return hit[1]
+
+    def _bearing_unit_load_context(self, bearings: list, omega_planet: np.ndarray,
+                                   temp: np.ndarray) -> tuple["_BearingSet", dict]:
+        """The fields of :meth:`_bearing_context` at a radial load of 1 N that do not need the
+        roller loads (what :class:`_PreparedContactBearings` reads): speeds, oil state, radii,
+        flattened bearing-major to N = B·n as there."""
+        n_bear, n = omega_planet.shape
+        bset, ep, r_i, r_o = self._bearing_geometry(tuple(bearings), n)
+        om = np.ravel(omega_planet)
+        props = self._lubricant_properties(temp)
+
+        def per_bearing(x):  # (n,) -> (B·n,), bearing-major
+            return np.concatenate([x] * n_bear)
+
+        eta0, alpha, nu, beta_t = (per_bearing(x) for x in (
+            props.dynamic_viscosity, props.pressure_viscosity, props.kinematic_viscosity,
+            props.temperature_viscosity))
+        c = dict(n=om.size, radial_load=np.ones(om.size), omega=om,
+                 temperature_c=per_bearing(temp),
+                 u=brg.planet_bearing_rolling_speed(om, bset.inner_race_diameter,
+                                                    bset.outer_race_diameter),
+                 r_i=r_i, r_o=r_o, e_prime=ep, eta0=eta0, alpha=alpha, nu=nu, beta_t=beta_t)
+        return bset, c
+
     def _bearing_thermal_factor(self, b: PlanetBearing | _BearingSet, c: dict):
         if not self.thermal_rolling:
             return 1.0
@@ -407,6 +498,78 @@ def _stack_states(states: list):
     return ft, wa, temp
 
 
+class _LazyFields(dict):
+    """A dict of per-segment fields, some computed on first access from a factory (and kept).
+
+    :meth:`child` is a dict of further fields that reads the missing ones from this one (the
+    per-iteration contact state on top of the per-solve fields)."""
+
+    def __init__(self, **factories):
+        super().__init__()
+        self._factories = factories
+        self._parent: _LazyFields | None = None
+
+    def __missing__(self, key):
+        if key in self._factories:
+            value = self._factories[key]()
+        elif self._parent is not None:
+            value = self._parent[key]
+        else:
+            raise KeyError(key)
+        self[key] = value
+        return value
+
+    def get(self, key, default=None):
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def child(self, factories=None, **values) -> "_LazyFields":
+        out = _LazyFields(**(factories or {}))
+        out._parent = self
+        out.update(values)
+        return out
+
+
+class _GroupSums:
+    """Sums and minima of per-segment values over their (mesh, point) groups, for segments
+    sorted by group: one ``reduceat`` over the slices of the groups that have segments (the
+    others get 0, or inf for a minimum)."""
+
+    def __init__(self, group: np.ndarray, size: int):
+        self.size = size
+        first = (np.flatnonzero(np.concatenate(([True], group[1:] != group[:-1])))
+                 if group.size else np.zeros(0, dtype=np.intp))
+        self.starts, self.present = first, group[first]
+        self.every_group = self.present.size == size  # then present == arange(size)
+
+    def _scatter(self, values: np.ndarray, fill: float) -> np.ndarray:
+        if self.every_group:
+            return values
+        out = np.full(self.size, fill)
+        out[self.present] = values
+        return out
+
+    def add(self, x: np.ndarray) -> np.ndarray:
+        if not self.starts.size:
+            return np.zeros(self.size)
+        return self._scatter(np.add.reduceat(x, self.starts), 0.0)
+
+    def minimum(self, x: np.ndarray) -> np.ndarray:
+        if not self.starts.size:
+            return np.full(self.size, np.inf)
+        return self._scatter(np.minimum.reduceat(x, self.starts), np.inf)
+
+
+def _per_segment_terms(terms, group):
+    """The pressure-viscosity terms (:meth:`Lubricant.pressure_viscosity_terms`) of each
+    (mesh, point) at each evaluated segment (None stays None)."""
+    if terms is None:
+        return None
+    return tuple(np.ravel(t)[group] for t in terms)
+
+
 class _PreparedContactMeshes:
     """Contact segments of k meshes at n points with fixed speeds and oil temperatures.
 
@@ -417,59 +580,107 @@ class _PreparedContactMeshes:
     Goksem–Hargreaves f_l ∝ q^0.0126
     (:data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT`), and the Gupta factor is
     (1 − s p_h)/d with s, d load independent
-    (:func:`~gearloss_core.ehl.thermal_reduction_gupta_terms`). The formulas are evaluated
-    once here at F_t = 1 N and rescaled per iteration; only the friction laws (piezoviscosity,
-    Eyring shear, asperity load share) are evaluated anew. Mathematically identical to
-    evaluating the formulas at the load (round-off ~1e-16).
+    (:func:`~gearloss_core.ehl.thermal_reduction_gupta_terms`). Likewise the speed ω = |ω_a| of
+    a mesh and the oil state (η0, α, β) enter them as powers of η0 ω and α
+    (:data:`~gearloss_core.ehl.PAN_HAMROCK_SPEED_EXPONENTS`,
+    :data:`~gearloss_core.ehl.PAN_HAMROCK_MATERIAL_EXPONENTS`,
+    :data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT`,
+    :data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT`; Gupta's thermal loading
+    L = β η0 ũ²/k, :data:`~gearloss_core.ehl.GUPTA_LOADING_EXPONENTS`, with a slide-to-roll
+    ratio that does not depend on the speed). The formulas are therefore evaluated once per
+    contact segment at F_t = 1 N, ω = 1 rad/s, η0 = 1 Pa·s, α = 1/Pa, β = 1/K
+    (:meth:`_ContactModel._meshes_unit_factors`, cached with the meshes), rescaled per operating
+    point here, and by the load per iteration; only the friction laws (piezoviscosity, Eyring
+    shear, asperity load share) are evaluated anew. Mathematically identical to evaluating the
+    formulas at the load (round-off ~1e-15).
     """
 
     def __init__(self, model: "_ContactModel", meshes: tuple, wa, temp, mask):
         self.model = model
         stat = model._meshes_static(meshes)
+        unit = model._meshes_unit_factors(meshes)
         self.k, self.n = mask.shape
         n = self.n
         mesh_of = stat["mesh_of"]
-        point, entry = np.nonzero(mask[mesh_of].T)  # (n, E) -> evaluated (point, entry)
-        m_e = mesh_of[entry]
         lub = model.lubricant
-        at: tuple
         if temp.ndim == 2 and temp.strides[0] == 0:  # one temperature per point for all meshes
-            props = lub.properties(temp[0])
-            at = (point,)
+            props = model._lubricant_properties(temp[0])
+            eta0_mp, alpha_mp, beta_mp = (x[None, :].repeat(self.k, axis=0) for x in (
+                props.dynamic_viscosity, props.pressure_viscosity,
+                props.temperature_viscosity))
         else:  # (k, n): once per mesh and point, not per segment
-            props = lub.properties(temp)
-            at = (m_e, point)
-        eta0 = props.dynamic_viscosity[at]
-        alpha = props.pressure_viscosity[at]
-        beta_t = props.temperature_viscosity[at]
-        qn = stat["qn"][entry]
-        speed = wa[m_e, point]
-        u_a = stat["ua"][entry] * speed
-        u_b = stat["ub"][entry] * speed
-        u_r = 0.5 * (u_a + u_b)
-        u_s = np.abs(u_a - u_b)
-        radius = stat["radius"][entry]
-        ep = stat["e_prime"][entry]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            srr = np.where(u_r > 0, u_s / np.where(u_r > 0, u_r, 1.0), 0.0)
-        self.point, self.entry, self.group = point, entry, m_e * n + point
-        self.qn = qn
-        self.p_h1, self.half_width1 = ehl.hertz_line_contact(qn, radius, ep)
-        self.h_c1, self.h_min1 = ehl.film_thickness_pan_hamrock(u_r, qn, radius, eta0, alpha, ep)
+            props = model._lubricant_properties(temp)
+            eta0_mp, alpha_mp, beta_mp = (props.dynamic_viscosity, props.pressure_viscosity,
+                                          props.temperature_viscosity)
+        if n == 1 and mask.all():  # one point, every mesh loaded: the static order as it is
+            entry = np.arange(mesh_of.size)
+            point = np.zeros(mesh_of.size, dtype=np.intp)
+
+            def pick(x):
+                return x
+        else:
+            point, entry = np.nonzero(mask[mesh_of].T)  # (n, E) -> evaluated (point, entry)
+            # the entries of one (mesh, point) pair next to each other (stable: in the order of
+            # the pair's segments), so that its sums are over one slice (_GroupSums)
+            order = np.argsort(mesh_of[entry] * n + point, kind="stable")
+            point, entry = point[order], entry[order]
+
+            def pick(x):
+                return x[entry]
+        m_e = pick(mesh_of)
+        group = m_e * n + point
+        self.sums = _GroupSums(group, self.k * n)
+        # Per (mesh, point) scale factors of the unit-state formulas (class docstring), then
+        # one gather per segment field.
+        speed_mp = wa
+        eta_speed = eta0_mp * speed_mp
+        (sc, smin), (gc, gmin) = ehl.PAN_HAMROCK_SPEED_EXPONENTS, ehl.PAN_HAMROCK_MATERIAL_EXPONENTS
+
+        def per_segment(x_mp):  # (k, n) -> each evaluated segment
+            return np.ravel(x_mp)[group]
+
+        self.point, self.entry, self.group = point, entry, group
+        self.qn = pick(stat["qn"])
+        self.p_h1, self.half_width1 = pick(unit["p_h"]), pick(unit["half_width"])
+        self.h_c1 = pick(unit["h_c"]) * per_segment(eta_speed ** sc * alpha_mp ** gc)
+        self.h_min1 = pick(unit["h_min"]) * per_segment(eta_speed ** smin * alpha_mp ** gmin)
         self.thermal = model.thermal_reduction or model.thermal_rolling
         if self.thermal:
-            self.gupta_slope, self.gupta_den = ehl.thermal_reduction_gupta_terms(
-                u_r, srr, ep, eta0, beta_t, lub.thermal_conductivity)
+            loading = beta_mp * eta_speed * speed_mp  # β η0 ω²: L per unit (ũ/ω)²/k
+            e_slope, e_den = ehl.GUPTA_LOADING_EXPONENTS
+            gupta_slope = pick(unit["gupta_slope"]) * per_segment(loading ** e_slope)
+            gupta_den = 1.0 + pick(unit["gupta_den_minus_1"]) * per_segment(loading ** e_den)
+            # φ_T = (1 − s p_h)/d = 1/d − (s p_h1/d) √F_t
+            self.gupta_inverse_den = 1.0 / gupta_den
+            self.gupta_root_slope = gupta_slope * self.p_h1 / gupta_den
+        speed = per_segment(speed_mp)
+        w, qn_w = pick(stat["w"]), pick(unit["qn_w"])
+        # Σ μ Q w û of a (mesh, point) = F_t Σ μ (q_n w û): the load-independent weight once
+        self.sliding_weight = pick(unit["qn_w_us"]) * speed
+        self.qn_w = qn_w
         self.scaled_rolling = type(model)._rolling_density is _ContactModel._rolling_density
         if self.scaled_rolling:
-            f_l1 = ehl.rolling_traction_goksem_hargreaves(u_r, qn, radius, eta0, alpha, ep)
-            self.psi1 = ehl.rolling_loss_density(f_l1, u_a, u_b)
-        self.static = dict(n=n, k=self.k, point=point, entry=entry, group=self.group,
-                           w=stat["w"][entry], u_a=u_a, u_b=u_b, u_r=u_r, u_s=u_s, srr=srr,
-                           radius=radius, e_prime=ep, rq_a=stat["rq_a"][entry],
-                           rq_b=stat["rq_b"][entry], sco=stat["sco"][entry], eta0=eta0,
-                           alpha=alpha, temperature_c=temp,
-                           piezoviscous_terms=lub.pressure_viscosity_terms(eta0, alpha))
+            # Ψ w of a segment per F_t^0.0126 (times the thermal factor where it applies)
+            self.psi1_w = pick(unit["psi"]) * per_segment(
+                eta_speed ** ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT
+                * alpha_mp ** ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT * speed_mp) * w * \
+                model.rolling_traction_factor
+            if not model.thermal_rolling:
+                self.rolling1 = self.sums.add(self.psi1_w)
+        eta0, alpha = per_segment(eta0_mp), per_segment(alpha_mp)
+        # The per-segment fields of the friction and rolling laws, each computed on first use
+        # (the EHL friction reads a few of them; the other models others).
+        fields = _LazyFields(
+            u_a=lambda: pick(stat["ua"]) * speed, u_b=lambda: pick(stat["ub"]) * speed,
+            u_r=lambda: pick(unit["u_r"]) * speed, u_s=lambda: pick(unit["u_s"]) * speed,
+            srr=lambda: pick(unit["srr"]), w=lambda: w,
+            radius=lambda: pick(stat["radius"]), e_prime=lambda: pick(stat["e_prime"]),
+            rq_a=lambda: pick(stat["rq_a"]), rq_b=lambda: pick(stat["rq_b"]),
+            sco=lambda: pick(stat["sco"]), piezoviscous_terms=lambda: _per_segment_terms(
+                lub.pressure_viscosity_terms(eta0_mp, alpha_mp), group))
+        fields.update(n=n, k=self.k, point=point, entry=entry, group=group, eta0=eta0,
+                      alpha=alpha, temperature_c=temp)
+        self.static = fields
         self._init = (meshes, wa, temp, mask)
 
     def take(self, idx) -> "_PreparedContactMeshes":
@@ -478,57 +689,83 @@ class _PreparedContactMeshes:
 
     def context(self, tangential_force) -> dict:
         """Per-segment contact state at the tangential forces (k, n), N (the dict the friction
-        and rolling laws of the model read)."""
+        and rolling laws of the model read; fields the EHL friction does not read are computed
+        on first use)."""
         ft = np.asarray(tangential_force, dtype=float)
         group = self.group
-        fte = ft.ravel()[group]
-        root = np.sqrt(fte)
-        p_h = self.p_h1 * root
+        # the load factors once per (mesh, point), then gathered to the segments
+        root = np.sqrt(ft).ravel()[group]
         with np.errstate(divide="ignore"):  # pairs without a loaded segment may have F_t = 0
-            h_c = self.h_c1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[0]).ravel()[group]
-            h_min = self.h_min1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[1]).ravel()[group]
+            film_c = (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[0]).ravel()[group]
+        p_h = self.p_h1 * root
         if self.thermal:
-            phi_t = np.clip((1.0 - self.gupta_slope * p_h) / self.gupta_den, 0.0, 1.0)
+            # clip to [0, 1] (as minimum(maximum()), the same values at less call overhead)
+            phi_t = np.minimum(np.maximum(self.gupta_inverse_den - self.gupta_root_slope * root,
+                                          0.0), 1.0)
         else:
             phi_t = np.ones_like(p_h)
+        h_c = self.h_c1 * film_c
         if self.model.thermal_reduction:
-            h_c, h_min = h_c * phi_t, h_min * phi_t
-        c = dict(self.static, q=fte * self.qn, p_h=p_h, half_width=self.half_width1 * root,
-                 h_c=h_c, h_min=h_min, phi_t=phi_t)
+            h_c = h_c * phi_t
+
+        def h_min():
+            with np.errstate(divide="ignore"):
+                h = self.h_min1 * (ft ** ehl.PAN_HAMROCK_LOAD_EXPONENTS[1]).ravel()[group]
+            return h * phi_t if self.model.thermal_reduction else h
+
+        c = self.static.child(dict(q=lambda: ft.ravel()[group] * self.qn,
+                                   half_width=lambda: self.half_width1 * root, h_min=h_min),
+                              p_h=p_h, h_c=h_c, phi_t=phi_t)
         c["_ft"] = ft
         return c
 
     def evaluate(self, tangential_force, torque_a=None):
         """(sliding, rolling, min_film_parameter, mean_friction_coefficient) of ONE mesh of
         each kind, each (k, n): the sums of Eqs. 14/16 over the contact grid."""
+        sliding, rolling, outputs = self.evaluate_losses(tangential_force, torque_a)
+        return (sliding, rolling) + outputs()
+
+    def evaluate_losses(self, tangential_force, torque_a=None):
+        """(sliding, rolling, outputs): the losses of :meth:`evaluate`, and a function that
+        returns its (min_film_parameter, mean_friction_coefficient) from the same contact
+        state (the solver's iteration needs them only at a point's last step)."""
         model = self.model
         c = self.context(tangential_force)
-        n, k, group, q, w = self.n, self.k, self.group, c["q"], c["w"]
-        size = n * k
+        ft = c["_ft"].ravel()
         mu = model._friction(c)
-        if self.scaled_rolling:
-            psi = self.psi1 * (c["_ft"] ** ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT).ravel()[group]
-            if model.thermal_rolling:
-                psi = psi * c["phi_t"]
-            psi = psi * model.rolling_traction_factor
+        if self.scaled_rolling:  # Ψ w per F_t^0.0126 (:attr:`psi1_w`)
+            psi_w = self.psi1_w * c["phi_t"] if model.thermal_rolling else self.psi1_w
         else:
-            psi = model._rolling_density(c)
-        ok = np.isfinite(mu) & np.isfinite(psi)
-        mu, psi = np.where(ok, mu, 0.0), np.where(ok, psi, 0.0)
-        qw = q * w
+            psi_w = model._rolling_density(c) * c["w"]
+        if not (np.isfinite(mu).all() and np.isfinite(psi_w).all()):
+            ok = np.isfinite(mu) & np.isfinite(psi_w)
+            mu, psi_w = np.where(ok, mu, 0.0), np.where(ok, psi_w, 0.0)
+            rolling_sum = self.sums.add(psi_w)
+        elif self.scaled_rolling and not model.thermal_rolling:
+            rolling_sum = self.rolling1
+        else:
+            rolling_sum = self.sums.add(psi_w)
         n_pos = model.positions
-        sliding = np.bincount(group, mu * qw * c["u_s"], minlength=size) / n_pos
-        rolling = np.bincount(group, psi * w, minlength=size) / n_pos
-        total_qw = np.bincount(group, qw, minlength=size)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            mean_mu = np.where(total_qw > 0, np.bincount(group, mu * qw, minlength=size)
-                               / np.where(total_qw > 0, total_qw, 1.0), np.nan)
-        lam = np.full(size, np.inf)
-        np.minimum.at(lam, group, c["h_min"] / c["sco"])
-        lam = np.where(np.isfinite(lam), lam, np.nan)
-        shape = (k, n)
-        return (sliding.reshape(shape), rolling.reshape(shape), lam.reshape(shape),
-                mean_mu.reshape(shape))
+        sums = self.sums
+        shape = (self.k, self.n)
+        # Eq. 14: (1/L) Σ μ Q w û = F_t (1/L) Σ μ (q_n w û); Eq. 16: (1/L) Σ Ψ w
+        sliding = ft * sums.add(mu * self.sliding_weight) / n_pos
+        if self.scaled_rolling:
+            with np.errstate(divide="ignore"):
+                rolling = rolling_sum * ft ** ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT / n_pos
+        else:
+            rolling = rolling_sum / n_pos
+
+        def outputs():
+            total_qw = ft * sums.add(self.qn_w)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                mean_mu = np.where(total_qw > 0, ft * sums.add(mu * self.qn_w)
+                                   / np.where(total_qw > 0, total_qw, 1.0), np.nan)
+            lam = sums.minimum(c["h_min"] / c["sco"])
+            lam = np.where(np.isfinite(lam), lam, np.nan)
+            return lam.reshape(shape), mean_mu.reshape(shape)
+
+        return sliding.reshape(shape), rolling.reshape(shape), outputs
 
 
 class _PreparedContactBearings:
@@ -536,9 +773,11 @@ class _PreparedContactBearings:
     (zero clearance: Stribeck's roller-load shape does not depend on F).
 
     EHL race rolling (paper Eq. 19 with Goksem–Hargreaves, ∝ F^0.0126 per roller) and its film
-    parameter (Pan–Hamrock h_min ∝ F^−0.128) are evaluated once at F = 1 N; the Gupta factor of
-    the most loaded roller is (1 − s p_h)/d with p_h ∝ F^½; the load term (SKF sliding or
-    Palmgren M1) is linear in F. Same laws as :meth:`_ContactModel.bearing_losses`, rescaled.
+    parameter (Pan–Hamrock h_min ∝ F^−0.128) are evaluated once per bearing at F = 1 N and unit
+    speed and oil state (:meth:`_ContactModel._bearing_unit_factors`) and rescaled per point and
+    per iteration; the Gupta factor of the most loaded roller is (1 − s p_h)/d with p_h ∝ F^½;
+    the load term (SKF sliding or Palmgren M1) is linear in F. Same laws as
+    :meth:`_ContactModel.bearing_losses`, rescaled (round-off ~1e-15).
     """
 
     def __init__(self, model: "_ContactModel", stages, bearings, omega_planet, omega_carrier,
@@ -548,28 +787,26 @@ class _PreparedContactBearings:
                       np.asarray(omega_carrier), np.asarray(temp))
         stages, bearings, omega_planet, omega_carrier, temp = self._init
         self.shape = omega_planet.shape
-        unit = [BearingOperatingState(omega_planet[i], omega_carrier[i],
-                                      np.ones(self.shape[1]), temp)
-                for i in range(len(bearings))]
-        bset, c = model._bearing_context(bearings, unit)
-        # Σ_j f_l(Q_j) over the rollers is f_l(Q_max) Σ_j (Q_j/Q_max)^0.0126 (a power law of
-        # the load), and the smallest film is at the most loaded roller (h_min falls with the
-        # load): one contact per race at Q_max, times the bearing's static roller sum.
+        bset, c = model._bearing_unit_load_context(bearings, omega_planet, temp)
+        unit = model._bearing_unit_factors(tuple(bearings))
         n = self.shape[1]
-        q_max, roller_sum = (np.repeat(a, n) for a in np.array(
-            [model._roller_load_sums(b) for b in bearings]).T)
-        rolling_max, self.lam1 = brg.ehl_race_rolling_loss(
-            q_max[:, None, None], bset.roller_length, c["u"], c["r_i"], c["r_o"], c["eta0"],
-            c["alpha"], c["e_prime"], bset.roughness_rq, bset.roughness_rq, 1.0)
-        self.rolling1 = rolling_max * roller_sum
+        # The rolling speed u ∝ |ω_p|: the race rolling loss of the unit state rescales as the
+        # mesh contacts' (:class:`_PreparedContactMeshes`): Ψ ∝ f_l u with
+        # f_l ∝ (η0 u)^0.658 α^−0.342, h_min ∝ (η0 u)^0.694 α^0.568.
+        wp = np.abs(omega_planet)
+        eta0, alpha = (np.reshape(c[k], self.shape) for k in ("eta0", "alpha"))
+        eta_speed = eta0 * wp
+        self.rolling1 = (unit["rolling"][:, None] * (
+            eta_speed ** ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT
+            * alpha ** ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT * wp)).ravel()
+        self.lam1 = (unit["film"][:, None] * (eta_speed ** ehl.PAN_HAMROCK_SPEED_EXPONENTS[1]
+                     * alpha ** ehl.PAN_HAMROCK_MATERIAL_EXPONENTS[1])).ravel()
         self.load1 = model._bearing_load_term(bset, c)
         if model.thermal_rolling:
-            p_h1 = ehl.hertz_line_contact(q_max / bset.roller_length, c["r_i"],
-                                          c["e_prime"])[0]
             slope, self.gupta_den = ehl.thermal_reduction_gupta_terms(
                 c["u"], 0.0, c["e_prime"], c["eta0"], c["beta_t"],
                 model.lubricant.thermal_conductivity)
-            self.gupta_slope = slope * p_h1  # per √F
+            self.gupta_slope = slope * np.repeat(unit["p_h"], n)  # per √F
 
     def take(self, idx) -> "_PreparedContactBearings":
         stages, bearings, wp, wc, temp = self._init
@@ -580,8 +817,9 @@ class _PreparedContactBearings:
         f = np.where(np.isfinite(f), np.abs(f), 0.0)
         factor = self.model.rolling_traction_factor
         if self.model.thermal_rolling:
-            factor = np.clip((1.0 - self.gupta_slope * np.sqrt(f)) / self.gupta_den,
-                             0.0, 1.0) * factor
+            # clip to [0, 1] (as minimum(maximum()), the same values at less call overhead)
+            factor = np.minimum(np.maximum((1.0 - self.gupta_slope * np.sqrt(f))
+                                           / self.gupta_den, 0.0), 1.0) * factor
         total = self.rolling1 * f ** ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT * factor + self.load1 * f
         total = np.where(np.isfinite(total), total, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):   # f = 0: masked below

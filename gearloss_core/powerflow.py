@@ -223,7 +223,8 @@ class GearTrain:
         self.released = released
         self.engaged = tuple(e for e in tr.gears[self.gear] if e not in released)
         self.one_way = tuple(e for e in self.engaged if tr.shift_elements[e].one_way)
-        self.__dict__.pop("_idle_members", None)  # cached from the shafts of a state
+        for cached in ("_idle_members", "_gear_carrier_shafts"):  # from the shafts of a state
+            self.__dict__.pop(cached, None)
         self._build_shafts()
         self._build_kinematics()
         self._build_torque_system()
@@ -604,7 +605,6 @@ class GearTrain:
                 f"gear {gear_label(self.gear)}: power flow did not converge in "
                 f"{max_iterations} iterations (residual {residual[bad]:.3g} N·m at point {bad}: "
                 f"{w_in[bad]:.4g} rad/s, {t_known[bad]:.4g} N·m)")
-        losses = it.losses()
         loss_torque = it.member_loss_torques()
         if spin is not None:
             loss_torque = {m: t + drag_torque[m] for m, t in loss_torque.items()}
@@ -614,7 +614,7 @@ class GearTrain:
         else:
             t_in, t_out = unknown, t_known
         res = PowerFlowResult._build(self, model, w_in, t_in, t_out, temp, lam, brake,
-                                     shaft_speed, losses, loss_torque, iterations, converged,
+                                     shaft_speed, it, loss_torque, iterations, converged,
                                      residual, active)
         res.point_iterations = point_iterations
         res.loss_allocation = loss_allocation
@@ -699,13 +699,36 @@ class GearTrain:
     def stage_carries(self, active: np.ndarray) -> np.ndarray:
         """(n_stage, n) bool: the stage has a mesh that carries torque (``active``, from
         :meth:`_active_meshes`), in the order of ``transmission.stages``."""
-        rows = self.__dict__.get("_stage_mesh_rows")
-        if rows is None:
-            rows = self._stage_mesh_rows = [
-                np.array([j for j, row in enumerate(self.mesh_rows) if row.stage is st],
-                         dtype=int) for st in self.transmission.stages]
+        rows = self._stage_mesh_rows
         return np.array([active[r].any(axis=0) if r.size else np.zeros(active.shape[1], bool)
                          for r in rows]).reshape(len(rows), active.shape[1])
+
+    @cached_property
+    def _mesh_keys(self) -> list[str]:
+        """Per mesh row, its key in the stage's results (:func:`mesh_key`)."""
+        return [mesh_key(row.stage, row.mesh) for row in self.mesh_rows]
+
+    @cached_property
+    def _planets(self) -> list[tuple[Stage, str]]:
+        """(stage, pin member) of every planet type, stages in order; and below, the index of
+        each one's stage."""
+        return [(st, pm) for st in self.transmission.stages for pm in st.pin_members]
+
+    @cached_property
+    def _planet_stage_index(self) -> list[int]:
+        stages = self.transmission.stages
+        return [stages.index(st) for st, _ in self._planets]
+
+    @cached_property
+    def _mesh_branches(self) -> np.ndarray:
+        """Per mesh row, the planet branches of its stage (meshes of that kind)."""
+        return np.array([row.stage.planets for row in self.mesh_rows], dtype=float)
+
+    @cached_property
+    def _stage_mesh_rows(self) -> list[np.ndarray]:
+        """Per stage (``transmission.stages`` order), the indices of its mesh rows."""
+        return [np.array([j for j, row in enumerate(self.mesh_rows) if row.stage is st],
+                         dtype=int) for st in self.transmission.stages]
 
     def _active_meshes(self, lam, rel, known_torque) -> np.ndarray:
         """(n_mesh, n) bool: the mesh carries torque and has relative motion in the LOSSLESS
@@ -715,26 +738,31 @@ class GearTrain:
         react losses elsewhere would otherwise be evaluated at a near-zero load, where the EHL
         rolling-loss laws (almost load independent) are outside their validity."""
         tol = 1e-9 * np.abs(known_torque)
-        out = np.zeros((len(self.mesh_rows), lam.shape[1]), dtype=bool)
-        for j, row in enumerate(self.mesh_rows):
-            mesh = row.mesh
-            wa = rel[mesh.gear_a.member]
-            tau = lam[j] * self.mesh_member_torque[j][mesh.gear_a.member]
-            out[j] = (np.abs(tau) > tol) & (wa != 0.0)
-        return out
+        tau = lam * self._torque_on_a[:, None]
+        return (np.abs(tau) > tol) & (self._gear_a_speeds(rel, lam.shape[1]) != 0.0)
+
+    def _gear_a_speeds(self, rel: dict[str, np.ndarray], npts: int) -> np.ndarray:
+        """(n_mesh, n): speed of each mesh's gear a relative to its carrier."""
+        return np.array([rel[row.mesh.gear_a.member] for row in self.mesh_rows]).reshape(
+            len(self.mesh_rows), npts)
 
     # ---------------------------------------------------------------- losses
     def _relative_speeds(self, shaft_speed: np.ndarray) -> dict[str, np.ndarray]:
         """ω_member − ω_carrier of every gear, with round-off of a locked stage (e.g. 1e-14
         rad/s) set to 0. Speeds do not change during the iteration: computed once per solve."""
+        members, gear_shaft, carrier_shaft = self._gear_carrier_shafts
         scale = np.max(np.abs(shaft_speed), axis=0)
-        out = {}
-        for st in self.transmission.stages:
-            wc = shaft_speed[self.member_shaft[st.carrier]]
-            for g in st.gears:
-                rel = shaft_speed[self.member_shaft[g.member]] - wc
-                out[g.member] = np.where(np.abs(rel) <= 1e-12 * scale, 0.0, rel)
-        return out
+        rel = shaft_speed[gear_shaft] - shaft_speed[carrier_shaft]
+        rel = np.where(np.abs(rel) <= 1e-12 * scale, 0.0, rel)
+        return dict(zip(members, rel))
+
+    @cached_property
+    def _gear_carrier_shafts(self) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """Every gear member of every stage, with its shaft and its carrier's shaft."""
+        pairs = [(g.member, self.member_shaft[g.member], self.member_shaft[st.carrier])
+                 for st in self.transmission.stages for g in st.gears]
+        return ([m for m, _, _ in pairs], np.array([s for _, s, _ in pairs], dtype=int),
+                np.array([c for _, _, c in pairs], dtype=int))
 
     @cached_property
     def _pitch_radius(self) -> np.ndarray:
@@ -796,7 +824,13 @@ class GearTrain:
               + cf[0][:, None] * carrier_speed_squared)
         fy = (np.einsum("pj,jn->pn", ty, lam) + np.einsum("pj,jn->pn", sy, alam)
               + cf[1][:, None] * carrier_speed_squared)
-        return np.where(known[:, None], np.hypot(fx, fy), np.nan)
+        load = np.hypot(fx, fy)
+        return load if self._planet_geometry_known else np.where(known[:, None], load, np.nan)
+
+    @cached_property
+    def _planet_geometry_known(self) -> bool:
+        """Every planet's force terms are known (:attr:`_planet_force_matrices`)."""
+        return bool(self._planet_force_matrices[-1].all())
 
     @cached_property
     def _planet_force_matrices(self):
@@ -923,11 +957,7 @@ class GearTrain:
     def _driving_a(self, lam, rel) -> np.ndarray:
         """(n_mesh, n) bool: gear a drives the mesh in the carrier frame (the power the mesh
         delivers to it, τ_a (ω_a − ω_c), is negative)."""
-        out = np.zeros((len(self.mesh_rows), lam.shape[1]), dtype=bool)
-        for j, row in enumerate(self.mesh_rows):
-            a = row.mesh.gear_a.member
-            out[j] = lam[j] * self.mesh_member_torque[j][a] * rel[a] < 0
-        return out
+        return lam * self._torque_on_a[:, None] * self._gear_a_speeds(rel, lam.shape[1]) < 0
 
     def _loss_torques(self, losses: "_Losses", shaft_speed, drive_a,
                       allocation: str = DEFAULT_LOSS_ALLOCATION) -> dict[str, np.ndarray]:
@@ -1107,6 +1137,34 @@ def _merge(values: list, idxs: list[np.ndarray], n: int):
 SOLVE_BLOCK_POINTS = 128
 
 
+def _deferred_mesh_losses(prepared, tangential_force, torque_a):
+    """(sliding, rolling, outputs) of a prepared mesh-loss evaluator, with ``outputs()`` giving
+    (min_film_parameter, mean_friction_coefficient) (:meth:`~gearloss_core.lossmodel.
+    PreparedMeshLosses.evaluate_losses`; an evaluator with ``evaluate`` only gets them
+    computed at once)."""
+    deferred = getattr(prepared, "evaluate_losses", None)
+    if deferred is not None:
+        return deferred(tangential_force, torque_a)
+    sliding, rolling, film, mu = prepared.evaluate(tangential_force, torque_a)
+    return sliding, rolling, lambda: (film, mu)
+
+
+def _rows_at(rows, at):
+    """Index of rows ``rows`` (a slice or indices) at the points ``at`` (a slice or indices)
+    of a (rows, points) array."""
+    if isinstance(rows, slice) or isinstance(at, slice):
+        return rows, at
+    return np.ix_(rows, at)
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """``idx`` (sorted point indices) as a slice where it is one contiguous run (indexing with
+    it then gives views, and assigning through it needs no fancy indexing), else itself."""
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
 class _Iterate:
     """The fixed-point iteration of one :meth:`GearTrain.solve` (paper §2.3) over n points.
 
@@ -1141,7 +1199,7 @@ class _Iterate:
         n = w_in.size
         rows = train.mesh_rows
         n_mesh = len(rows)
-        self.planets = [(st, pm) for st in train.transmission.stages for pm in st.pin_members]
+        self.planets = train._planets
         self.state0, self.state = state, state.copy()
         self.converged = np.zeros(n, dtype=bool)
         self.residual = np.full(n, np.inf)
@@ -1151,9 +1209,7 @@ class _Iterate:
         self.omega_planet = np.array([rel[pm] for _, pm in self.planets]).reshape(-1, n)
         self.omega_carrier = np.array([shaft_speed[train.member_shaft[st.carrier]]
                                        for st, _ in self.planets]).reshape(-1, n)
-        stage_carries = train.stage_carries(active)
-        stages = train.transmission.stages
-        self.carries = stage_carries[[stages.index(st) for st, _ in self.planets]].reshape(-1, n)
+        self.carries = train.stage_carries(active)[train._planet_stage_index].reshape(-1, n)
         z_mesh, z_planet = np.zeros((n_mesh, n)), np.zeros((len(self.planets), n))
         self.torque_a, self.tangential_force = z_mesh.copy(), z_mesh.copy()
         self.sliding, self.rolling = z_mesh.copy(), z_mesh.copy()
@@ -1161,6 +1217,7 @@ class _Iterate:
         self.radial_load, self.bearing = z_planet.copy(), z_planet.copy()
         self.bearing_film = np.full_like(z_planet, np.nan)
         self.beta = np.ones(n)  # relaxation factor per point (1: plain step)
+        self._pending_outputs = None  # deferred film/μ outputs of the last evaluation
         self.last_residual = np.zeros_like(state)  # G(x) − x of the previous step
         # loss Jacobians per pattern of driving gears, scaled by 1/ω_I (0 at standstill)
         if n == 1:  # np.unique(axis=0) costs more than a whole iteration of one point
@@ -1172,10 +1229,16 @@ class _Iterate:
         which = np.asarray(which).ravel()
         moving = w_in != 0.0
         w_safe = np.where(moving, w_in, 1.0)[:, None, None]
-        self.member_jac = np.where(moving[:, None, None],
-                                   np.array([m for m, _ in jac])[which] / w_safe, 0.0)
-        self.state_jac = np.where(moving[:, None, None],
-                                  np.array([k for _, k in jac])[which] / w_safe, 0.0)
+        with np.errstate(over="ignore"):
+            member_jac = np.array([m for m, _ in jac])[which] / w_safe
+            state_jac = np.array([k for _, k in jac])[which] / w_safe
+        # A speed so close to zero that 1/ω overflows (a denormal, e.g. 5e-324 rad/s) is
+        # standstill to machine precision, as its losses (which underflow to 0): without this,
+        # inf × 0 gives a NaN state that never converges.
+        moving &= (np.isfinite(member_jac).all(axis=(1, 2))
+                   & np.isfinite(state_jac).all(axis=(1, 2)))
+        self.member_jac = np.where(moving[:, None, None], member_jac, 0.0)
+        self.state_jac = np.where(moving[:, None, None], state_jac, 0.0)
         self.carrier_speed_squared = self.omega_carrier ** 2
 
     def blocks(self):
@@ -1186,111 +1249,137 @@ class _Iterate:
     def _prepare(self, idx):
         """Loss evaluators of the meshes and bearings that lose anything at the points idx."""
         model, rows = self.model, self.train.mesh_rows
-        used = [j for j in range(len(rows)) if self.active[j, idx].any()]
+        used = np.flatnonzero(self.active[:, idx].any(axis=1))
         prep_m = prep_b = None
-        if used:
-            temp = np.broadcast_to(self.temp[idx], (len(used), idx.size))
+        if used.size:
+            temp = np.broadcast_to(self.temp[idx], (used.size, idx.size))
             prep_m = model.prepare_meshes([rows[j].mesh for j in used],
                                           self.omega_a[used][:, idx], self.omega_b[used][:, idx],
                                           temp, self.active[used][:, idx])
-        flag = self.unloaded_stage_bearing_loss
-        ev = [i for i in range(len(self.planets)) if flag or self.carries[i, idx].any()]
-        if ev:
+        if self.unloaded_stage_bearing_loss:
+            ev = np.arange(len(self.planets))
+        else:
+            ev = np.flatnonzero(self.carries[:, idx].any(axis=1))
+        if ev.size:
             prep_b = model.prepare_bearings([self.planets[i][0] for i in ev],
                                             [self.planets[i][0].bearing for i in ev],
                                             self.omega_planet[ev][:, idx],
                                             self.omega_carrier[ev][:, idx], self.temp[idx])
-        return (used, prep_m), (ev, prep_b)
+        # evaluating every mesh / bearing: the results need no scatter
+        all_m = used.size == len(rows)
+        all_b = ev.size == len(self.planets)
+        return (used, prep_m, all_m), (ev, prep_b, all_b)
+
+    #: per-point arrays that :meth:`evaluate` stores (the losses and their outputs)
+    _LOSS_FIELDS = ("sliding", "rolling", "film", "mu", "bearing", "bearing_film")
 
     def evaluate(self, idx, prepared=None):
         """Losses at the current state of the points idx (stored), relaxed with each point's β
         (:attr:`beta`, 1 = plain); returns the component losses (n_comp, len(idx))."""
         train = self.train
-        lam = self.state[:len(train.mesh_rows), idx]
+        at = _as_slice(idx)  # a run of points: views instead of copies
+        lam = self.state[:len(train.mesh_rows), at]
         torque_a, ft = train.mesh_forces(lam)
-        loads = train._planet_loads(lam, self.carrier_speed_squared[:, idx])
-        self.torque_a[:, idx], self.tangential_force[:, idx] = torque_a, ft
-        self.radial_load[:, idx] = loads
+        loads = train._planet_loads(lam, self.carrier_speed_squared[:, at])
+        self.torque_a[:, at], self.tangential_force[:, at] = torque_a, ft
+        self.radial_load[:, at] = loads
         if prepared is None:
             return None
-        (used, prep_m), (ev, prep_b) = prepared
-        if prep_m is not None and len(used) == lam.shape[0]:  # every mesh: no scatter
-            sl, ro, film, mu = prep_m.evaluate(ft, torque_a)
-        else:
-            sl, ro = np.zeros(lam.shape), np.zeros(lam.shape)
-            film, mu = np.full(lam.shape, np.nan), np.full(lam.shape, np.nan)
-            if prep_m is not None:
-                sl[used], ro[used], film[used], mu[used] = prep_m.evaluate(ft[used],
-                                                                           torque_a[used])
-        if prep_b is not None and len(ev) == loads.shape[0]:
-            bt, bfilm = prep_b.evaluate(loads)
-        else:
-            bt, bfilm = np.zeros(loads.shape), np.full(loads.shape, np.nan)
-            if prep_b is not None:
-                bt[ev], bfilm[ev] = prep_b.evaluate(loads[ev])
-            if not self.unloaded_stage_bearing_loss:
-                carries = self.carries[:, idx]
+        (used, prep_m, all_m), (ev, prep_b, all_b) = prepared
+        # Only the rows of the meshes and bearings evaluated are written: the others keep their
+        # initial no-loss values (0 W, NaN film) for the whole block.
+        new = {}
+        mesh_outputs = None
+        mesh_at = _rows_at(slice(None) if all_m else used, at)
+        if prep_m is not None:
+            new["sliding"], new["rolling"], mesh_outputs = _deferred_mesh_losses(
+                prep_m, ft if all_m else ft[used], torque_a if all_m else torque_a[used])
+        bearing_at = _rows_at(slice(None) if all_b else ev, at)
+        if prep_b is not None:
+            bt, bfilm = prep_b.evaluate(loads if all_b else loads[ev])
+            if not all_b and not self.unloaded_stage_bearing_loss:
+                carries = self.carries[bearing_at]
                 bt, bfilm = np.where(carries, bt, 0.0), np.where(carries, bfilm, np.nan)
-        new = [sl, ro, film, mu, bt, bfilm]
-        names = ("sliding", "rolling", "film", "mu", "bearing", "bearing_film")
-        beta = self.beta[idx]
+            new["bearing"], new["bearing_film"] = bt, bfilm
+        beta = self.beta[at]
         relaxed = beta < 1.0
-        if relaxed.any():
-            new = [np.where(relaxed, (1.0 - beta) * getattr(self, k)[:, idx] + beta * v, v)
-                   for k, v in zip(names, new)]
-        for k, v in zip(names, new):
-            getattr(self, k)[:, idx] = v
-        return np.vstack([new[0] + new[1], new[4]])
+        if relaxed.any():  # the film and friction outputs are current from the step before
+            if mesh_outputs is not None:
+                new["film"], new["mu"] = mesh_outputs()
+            new = {k: np.where(relaxed, (1.0 - beta) * getattr(self, k)[
+                bearing_at if k.startswith("bearing") else mesh_at] + beta * v, v)
+                for k, v in new.items()}
+            self._pending_outputs = None
+        else:
+            self._pending_outputs = (mesh_outputs, used, all_m)
+        for k, v in new.items():
+            getattr(self, k)[bearing_at if k.startswith("bearing") else mesh_at] = v
+        return np.concatenate([self.sliding[:, at] + self.rolling[:, at], self.bearing[:, at]])
+
+    def _store_outputs(self, todo, at, finishing):
+        """Store the film and friction outputs of the last evaluation (deferred in
+        :meth:`evaluate`: the iteration does not use them) for the points of ``todo`` whose
+        last evaluation it may be (``finishing``, bool)."""
+        if self._pending_outputs is None or not finishing.any():
+            return
+        mesh_outputs, used, all_m = self._pending_outputs
+        self._pending_outputs = None
+        if mesh_outputs is None:
+            return
+        film, mu = mesh_outputs()
+        rows = slice(None) if all_m else used
+        if finishing.all():
+            self.film[_rows_at(rows, at)], self.mu[_rows_at(rows, at)] = film, mu
+        else:
+            cols = todo[finishing]
+            self.film[_rows_at(rows, cols)] = film[:, finishing]
+            self.mu[_rows_at(rows, cols)] = mu[:, finishing]
 
     def run(self, block, torque_tolerance, max_iterations):
         todo = block
         prepared = self._prepare(todo)
         for iteration in range(1, max_iterations + 1):
             p = self.evaluate(todo, prepared)
-            new_state = self.state0[:, todo] + np.einsum("nsc,cn->sn", self.state_jac[todo], p)
-            beta = self.beta[todo]
+            at = _as_slice(todo)
+            new_state = self.state0[:, at] + np.einsum("nsc,cn->sn", self.state_jac[at], p)
+            beta = self.beta[at]
             # the true fixed-point residual G(x) − x: a relaxed step moved β of it
-            step = (new_state - self.state[:, todo]) / beta
+            step = (new_state - self.state[:, at]) / beta
             res = np.max(np.abs(step), axis=0)
-            self.state[:, todo] = new_state
-            self.residual[todo] = res
-            self.point_iterations[todo] = iteration
+            self.state[:, at] = new_state
+            self.residual[at] = res
+            self.point_iterations[at] = iteration
             done = res <= torque_tolerance
             if iteration >= RELAXATION_AFTER:
                 # overshoot: the residual turned against the previous one
                 overshoot = (beta < 1.0) & (np.einsum("sn,sn->n", step,
-                                                      self.last_residual[:, todo]) < 0.0)
-                self.beta[todo] = np.where(beta == 1.0, RELAXATION,
-                                           np.where(overshoot, np.maximum(0.5 * beta,
-                                                                          MIN_RELAXATION), beta))
-            self.last_residual[:, todo] = step
-            self.converged[todo[done]] = True
+                                                      self.last_residual[:, at]) < 0.0)
+                self.beta[at] = np.where(beta == 1.0, RELAXATION,
+                                         np.where(overshoot, np.maximum(0.5 * beta,
+                                                                        MIN_RELAXATION), beta))
+            self.last_residual[:, at] = step
+            # Outputs of this step for the points that leave the loop now, and for every point
+            # from the step before relaxation may start on (a relaxed step blends them with
+            # the previous step's).
+            if iteration >= RELAXATION_AFTER or iteration == max_iterations:
+                self._store_outputs(todo, at, np.ones(done.shape, dtype=bool))
+            else:
+                self._store_outputs(todo, at, done)
             if done.all():
+                self.converged[at] = True
                 break
             if done.any():
+                self.converged[todo[done]] = True
                 keep = np.flatnonzero(~done)
                 todo = todo[keep]
-                (used, prep_m), (ev, prep_b) = prepared
-                prepared = ((used, prep_m.take(keep) if prep_m is not None else None),
-                            (ev, prep_b.take(keep) if prep_b is not None else None))
+                (used, prep_m, all_m), (ev, prep_b, all_b) = prepared
+                prepared = ((used, prep_m.take(keep) if prep_m is not None else None, all_m),
+                            (ev, prep_b.take(keep) if prep_b is not None else None, all_b))
 
     def member_loss_torques(self) -> dict[str, np.ndarray]:
         p = np.vstack([self.sliding + self.rolling, self.bearing])
         lt = np.einsum("nmc,cn->mn", self.member_jac, p)
         return {m: lt[i] for i, m in enumerate(self.train._member_names)}
-
-    def losses(self) -> "_Losses":
-        rows, temp = self.train.mesh_rows, self.temp
-        return _Losses(
-            [MeshOperatingState(self.omega_a[j], self.omega_b[j], self.torque_a[j],
-                                self.tangential_force[j], temp) for j in range(len(rows))],
-            [MeshLoss(self.sliding[j], self.rolling[j], self.film[j], self.mu[j])
-             for j in range(len(rows))],
-            {pm: BearingOperatingState(self.omega_planet[i], self.omega_carrier[i],
-                                       self.radial_load[i], temp)
-             for i, (_, pm) in enumerate(self.planets)},
-            {pm: BearingLoss(self.bearing[i], self.bearing_film[i])
-             for i, (_, pm) in enumerate(self.planets)})
 
 
 @dataclass
@@ -1473,41 +1562,41 @@ class PowerFlowResult:
 
     @classmethod
     def _build(cls, train: GearTrain, model, w_in, t_in, t_out, temp, lam, brake, shaft_speed,
-               losses: _Losses, loss_torque, iterations, converged, residual, active):
+               it: "_Iterate", loss_torque, iterations, converged, residual, active):
         npts = w_in.size
         member_speeds = {m: shaft_speed[s] for m, s in train.member_shaft.items()}
         # External torque on each member closes that member's balance: T = −(mesh + loss torques).
         # For a planet (unconnected, Eq. 8a) this is zero to round-off: a check, not an input.
-        member_mesh = train._member_mesh_torque @ lam
-        member_torques = {m: -(member_mesh[i] + loss_torque[m])
-                          for i, m in enumerate(train.member_shaft)}
+        # (einsum, not a BLAS matrix product: no thread pool wake-up for a tiny product)
+        member_mesh = np.einsum("mj,jn->mn", train._member_mesh_torque, lam)
+        loss_rows = np.array([loss_torque[m] for m in train.member_shaft]).reshape(
+            member_mesh.shape)
+        member_torques = dict(zip(train.member_shaft, -(member_mesh + loss_rows)))
         brake_torques = {b.name: brake[k] for k, b in enumerate(train.brakes)}
+        # losses of all meshes of a kind: the stage's planet branches times one mesh's
+        branches = train._mesh_branches[:, None]
+        sliding_w, rolling_w = branches * it.sliding, branches * it.rolling
         stages = []
-        for st in train.transmission.stages:
+        first_pin = 0
+        for st, rows in zip(train.transmission.stages, train._stage_mesh_rows):
             meshes = {}
             loaded = np.zeros(npts, dtype=bool)
-            for j, row in enumerate(train.mesh_rows):
-                if row.stage is not st:
-                    continue
-                ms, ml = losses.mesh_states[j], losses.mesh_losses[j]
-                n = st.planets
-                meshes[mesh_key(st, row.mesh)] = MeshResult(
-                    name=row.mesh.name, kind=row.mesh.kind, count=n, torque_a=ms.torque_a,
-                    tangential_force=ms.tangential_force, relative_speed_a=ms.omega_a,
-                    sliding_w=n * np.asarray(ml.sliding, dtype=float),
-                    rolling_w=n * np.asarray(ml.rolling, dtype=float),
-                    min_film_parameter=np.asarray(ml.min_film_parameter, dtype=float),
-                    mean_friction_coefficient=np.asarray(ml.mean_friction_coefficient,
-                                                         dtype=float))
+            for j in rows:
+                mesh = train.mesh_rows[j].mesh
+                meshes[train._mesh_keys[j]] = MeshResult(
+                    name=mesh.name, kind=mesh.kind, count=st.planets, torque_a=it.torque_a[j],
+                    tangential_force=it.tangential_force[j], relative_speed_a=it.omega_a[j],
+                    sliding_w=sliding_w[j], rolling_w=rolling_w[j],
+                    min_film_parameter=it.film[j], mean_friction_coefficient=it.mu[j])
                 loaded |= active[j]
             bw = np.zeros(npts)
             load = np.zeros(npts)
             film = np.full(npts, np.nan)
-            for pm in st.pin_members:
-                bl = losses.bearing_losses[pm]
-                bw = bw + st.planets * np.asarray(bl.total, dtype=float)
-                load = np.fmax(load, losses.bearing_states[pm].radial_load)
-                film = np.fmin(film, np.asarray(bl.min_film_parameter, dtype=float))
+            for i in range(first_pin, first_pin + len(st.pin_members)):
+                bw = bw + st.planets * it.bearing[i]
+                load = np.fmax(load, it.radial_load[i])
+                film = np.fmin(film, it.bearing_film[i])
+            first_pin += len(st.pin_members)
             wc = member_speeds[st.carrier]
             wp = member_speeds[st.planet_members[0]] - wc
             stages.append(StageResult(name=st.name, meshes=meshes, bearings_w=bw,
