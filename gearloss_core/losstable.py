@@ -32,15 +32,29 @@ Scope and load-independent losses. A table is built in its model's scope and los
 allocation (both in the cache key): in scope "total" the drag torques of the open clutches and
 brakes, bearing no-load drag and seals enter the power flow and change the mesh loads, so the
 load-dependent components tabulated are those of the total-scope solve. The load-independent
-(spin) losses themselves are *not* tabulated: they depend on the input speed and the oil
-temperature only (not on the torque within a gear and torque sign), are a closed-form evaluation
-(:class:`gearloss_core.spinloss.SpinLossModel`, no iteration), and open-clutch drag has kinks
-that no fixed grid interpolates within the accuracy bounds — the peak where centrifugal pumping
-starts to empty the gap, and the flooded/dry transition where the drag falls from hundreds of W
-to the air shear within a few rpm or K (measured: a 3D table with them as components, default
-grid, was off by up to 13× the point's total loss in direct drive). The table evaluator
-(:class:`gearloss_core.evaluators.TableEvaluator`) evaluates them exactly, with the same code
-path as the solver (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`), and adds them.
+(spin) losses are *not* components of the 3D table: they depend on the input speed and the oil
+temperature only (not on the torque within a gear and torque sign), and open-clutch drag has
+kinks that no fixed grid interpolates within the accuracy bounds — the peak where centrifugal
+pumping starts to empty the gap, and the flooded/dry transition where the drag falls from
+hundreds of W to the air shear within a few rpm or K (measured: a 3D table with them as
+components, default grid, was off by up to 13× the point's total loss in direct drive).
+
+Evaluating them exactly per point (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`)
+cost about 0.5 ms, nearly all of it the open-clutch film-temperature solve (Newton and
+bisection, :meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`), 25× the
+interpolation. Since table format 2 the open elements' drag is therefore tabulated per gear
+over (ω_I, T_oil) in a coordinate aligned to the kinks (:class:`ElementDragTable`): the two
+regime boundary speeds of every open element (gap full → partly wetted, partly wetted → dry)
+are found on the exact model at each temperature node, the nodes of each regime lie between
+its boundaries, and a query interpolates the boundaries (cubic in ln η0) and then the drag
+within its regime, so no cell straddles a kink. Measured against the exact model at points
+concentrated within 0.01–1 % of the boundary speeds (tests/test_losstable.py,
+``test_element_drag_table_near_the_regime_boundaries``): ≤ 1 W and ≤ 1 % of the element's
+drag above 1 W. The other spin parts — Palmgren M0 of the planet bearings of unloaded stages
+and of support bearings, seals — are closed forms in ω_I and ν(T_oil); the table evaluator
+(:class:`gearloss_core.evaluators.TableEvaluator`) evaluates them exactly per point and adds
+both to the interpolated load-dependent components. A table without drag tabulation (the
+load-dependent scope) leaves the spin losses to the exact evaluation, as before.
 
 Exactness where it matters:
 
@@ -75,8 +89,9 @@ from .transmission_data import Transmission, gear_label, mesh_key
 
 from .units import RPM
 
-#: Format version of the stored tables (bumped when the file layout changes).
-TABLE_FORMAT = 1
+#: Format version of the stored tables (bumped when the file layout changes). 2: the open-element
+#: drag tabulation (:class:`ElementDragTable`) per gear.
+TABLE_FORMAT = 2
 
 
 @dataclass(frozen=True)
@@ -146,6 +161,13 @@ class TableGrid:
     torque_nodes: int = 20
     temperature_nodes: int = 13
     grading: float = 0.15
+    #: Open-element drag (:class:`ElementDragTable`): nodes uniform in ln η0 over the oil
+    #: temperature range, and per regime (gap full, partly wetted, dry) nodes uniform in ln ω_I
+    #: between its boundary speeds.
+    drag_temperature_nodes: int = 61
+    drag_full_nodes: int = 25
+    drag_partial_nodes: int = 65
+    drag_dry_nodes: int = 3
 
 
 #: Resolution from the convergence study (scripts/table_convergence.py).
@@ -346,6 +368,18 @@ class GearTable:
             coords = self._coordinates = (self.x, 2.0 * np.log(self.y), self.z)
         return coords
 
+    @cached_property
+    def flat_nodes(self) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+        """(ln τ and ln indicators of every node as rows (nx·ny·nz, C + I) float64, the row
+        offsets of the 8 corners of a cell from its lower corner, the row strides of the x
+        and y axes): the one-point path's layout."""
+        nx, ny, nz = self.ln_loss_torque.shape[:3]
+        flat = np.concatenate([self.ln_loss_torque, self.ln_indicator], axis=-1).reshape(
+            nx * ny * nz, -1).astype(float)
+        sx, sy = ny * nz, nz
+        offsets = np.array([0, 1, sy, sy + 1, sx, sx + 1, sx + sy, sx + sy + 1])
+        return flat, offsets, (sx, sy)
+
     def corner(self, axis: int, q: float) -> tuple[int, float]:
         """Lower node index and fraction of one query coordinate on an axis (0 ln ω_I,
         1 ln |T_I|, 2 ln η0; :attr:`coordinates`)."""
@@ -356,6 +390,201 @@ class GearTable:
         i = min(max(bisect.bisect_right(a, q) - 1, 0), len(a) - 2)
         f = (q - a[i]) / (a[i + 1] - a[i])
         return i, (0.0 if f < 0.0 else 1.0 if f > 1.0 else f)
+
+
+#: Regimes of an open wet clutch gap (:func:`gearloss_core.drag.wetted_outer_radius`), in the
+#: order they follow each other as the speed or the oil temperature rises.
+DRAG_REGIMES = ("full", "partial", "dry")
+
+
+@dataclass
+class ElementDragTable:
+    """Drag of the open shift elements of one gear over (input speed, oil temperature), with
+    the regime boundaries of each element as axes of its own coordinate.
+
+    Within a gear every member speed is proportional to the input speed ω_I, so an open
+    element's drag torque τ_e depends on ω_I and the oil temperature only (not on the torque:
+    :meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`). Its regime — gap full,
+    partly wetted, dry (:func:`gearloss_core.drag.wetted_outer_radius`) — changes at two
+    boundary speeds ω_a(T) < ω_b(T) (the drag peak where centrifugal pumping starts to empty
+    the gap, and the onset of the dry gap); there τ_e has kinks that no fixed grid
+    interpolates. The boundaries are found at build time on the exact model (bisection to
+    round-off at each temperature node) and the nodes of each temperature row are placed per
+    regime, uniform in ln ω_I between the boundaries, so that no cell straddles a kink.
+
+    A query (ω_I, T) interpolates the boundaries linearly in z = ln η0(T) between the two
+    temperature rows, picks the regime of ln ω_I between them, and interpolates
+    v = ln(τ_e/ω_I) bilinearly in (u, z), u the position within the regime
+    (0 … nodes − 1). τ_e/ω_I is constant in a dry gap (air shear ∝ Δω) and ∝ μ(T_f) in a full
+    one, so v is smooth and nearly linear in both coordinates inside each regime.
+    """
+
+    gear: int
+    elements: tuple[str, ...]  #: open elements (with drag data) of the gear, in layout order
+    z: np.ndarray  #: (nz,) ln η0 nodes (uniform)
+    speed_range: tuple[float, float]  #: ω_I of the domain's lowest and highest speed, rad/s
+    bounds: np.ndarray  #: (m, nz, 2) ω_a, ω_b (rad/s) per element and temperature node
+    values: np.ndarray  #: (m, nz, nf + np + nd) τ_e/ω_I, N·m·s, per regime's nodes
+    regime_nodes: tuple[int, int, int]  #: nodes per regime (full, partial, dry)
+    zero: np.ndarray  #: (m,) bool: the element never slips in this gear (no drag)
+
+    @cached_property
+    def _lists(self):
+        """Python lists of the nodes for the one-point path (indexing a list is cheaper than
+        indexing an array for a scalar)."""
+        return (self.bounds.tolist(), self.values.tolist(), self.zero.tolist())
+
+    def point(self, speed: float, z: float) -> list[float]:
+        """τ_e/ω_I (N·m per rad/s) of every element at one point (floats, no arrays)."""
+        bounds, values, zero = self._lists
+        z0, nz = float(self.z[0]), self.z.size
+        q = (z - z0) / (float(self.z[-1]) - z0) * (nz - 1)
+        j = min(max(int(q), 0), nz - 2)
+        f = min(max(q - j, 0.0), 1.0)
+        lo_w, hi_w = self.speed_range
+        nf, np_, nd = self.regime_nodes
+        j0 = min(max(j - 1, 0), nz - 4)
+        c0, c1, c2, c3 = _cubic_weights(q - j0)
+        out = []
+        for k in range(len(self.elements)):
+            if zero[k]:
+                out.append(0.0)
+                continue
+            r = bounds[k]
+            b0, b1, b2, b3 = r[j0], r[j0 + 1], r[j0 + 2], r[j0 + 3]
+            ba = c0 * b0[0] + c1 * b1[0] + c2 * b2[0] + c3 * b3[0]
+            bb = max(c0 * b0[1] + c1 * b1[1] + c2 * b2[1] + c3 * b3[1], ba)
+            if speed < ba:
+                lo, hi, n, off = lo_w, ba, nf, 0
+            elif speed < bb:
+                lo, hi, n, off = ba, bb, np_, nf
+            else:
+                lo, hi, n, off = bb, hi_w, nd, nf + np_
+            u = (speed - lo) / (hi - lo) * (n - 1) if hi > lo else 0.0
+            i = min(max(int(u), 0), n - 2)
+            g = min(max(u - i, 0.0), 1.0)
+            r0, r1 = values[k][j], values[k][j + 1]
+            i += off
+            v = ((1.0 - f) * (r0[i] + g * (r0[i + 1] - r0[i]))
+                 + f * (r1[i] + g * (r1[i + 1] - r1[i])))
+            out.append(v)
+        return out
+
+    def evaluate(self, speed: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """τ_e/ω_I (n, m) at n points (arrays (n,)): :meth:`point` vectorised."""
+        nz = self.z.size
+        q = (z - self.z[0]) / (self.z[-1] - self.z[0]) * (nz - 1)
+        j = np.clip(q.astype(int), 0, nz - 2)
+        f = np.clip(q - j, 0.0, 1.0)
+        lo_w, hi_w = self.speed_range
+        nf, np_, nd = self.regime_nodes
+        j0 = np.clip(j - 1, 0, nz - 4)
+        weights = _cubic_weights(q - j0)
+        out = np.zeros((speed.size, len(self.elements)))
+        for k in range(len(self.elements)):
+            if self.zero[k]:
+                continue
+            b = self.bounds[k]
+            ba, bb = (sum(c * b[j0 + d, e] for d, c in enumerate(weights)) for e in (0, 1))
+            bb = np.maximum(bb, ba)
+            regime = (speed >= ba).astype(int) + (speed >= bb)
+            lo = np.choose(regime, [np.full_like(ba, lo_w), ba, bb])
+            hi = np.choose(regime, [ba, bb, np.full_like(bb, hi_w)])
+            n = np.array([nf, np_, nd])[regime]
+            width = hi - lo
+            with np.errstate(divide="ignore", invalid="ignore"):
+                u = np.where(width > 0, (speed - lo) / np.where(width > 0, width, 1.0)
+                             * (n - 1), 0.0)
+            i = np.clip(u.astype(int), 0, n - 2)
+            g = np.clip(u - i, 0.0, 1.0)
+            i = i + np.array([0, nf, nf + np_])[regime]
+            v = self.values[k]
+            lower = v[j, i] + g * (v[j, i + 1] - v[j, i])
+            upper = v[j + 1, i] + g * (v[j + 1, i + 1] - v[j + 1, i])
+            out[:, k] = lower + f * (upper - lower)
+        return out
+
+    @classmethod
+    def build(cls, model, gear: int, domain: "TableDomain", grid: "TableGrid"):
+        """Tabulate the open elements of ``gear`` with the exact spin-loss model of ``model``
+        (a TransmissionModel in scope "total"), evaluated through the solver's own path
+        (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`). None if the gear has no open
+        element with drag data."""
+        tr = model.transmission
+        engaged = set(tr.gears[gear])
+        names = tuple(n for n, el in tr.shift_elements.items()
+                      if el.drag is not None and n not in engaged)
+        if not names:
+            return None
+        lub = model.spin_loss_model.lubricant
+        train = model.exact.train(gear)
+
+        def drag(w, temp):
+            """{element: (τ/ω_I, regime index)} at points (ω_I, T) (arrays)."""
+            spin = train.spin_losses(model.spin_loss_model, w, 0.0, temp, model.loss_model,
+                                     model.unloaded_stage_bearing_loss)
+            out = {}
+            for n in names:
+                part, d = spin.elements[n], tr.shift_elements[n].drag
+                r_e = part.wetted_radius
+                regime = np.where(r_e >= d.outer_radius, 0, np.where(r_e <= d.inner_radius, 2, 1))
+                out[n] = (part.torque / w, regime)
+            return out
+
+        z_lo = math.log(float(lub.dynamic_viscosity(domain.max_oil_temperature_c)))
+        z_hi = math.log(float(lub.dynamic_viscosity(domain.min_oil_temperature_c)))
+        z = np.linspace(z_lo, z_hi, grid.drag_temperature_nodes)
+        temps = _temperature_of_ln_viscosity(lub, z, domain)
+        lo_w, hi_w = math.log(domain.min_input_speed), math.log(domain.max_input_speed)
+        m, nz = len(names), z.size
+        bounds = np.empty((m, nz, 2))
+        for b, regime in enumerate((1, 2)):
+            # the lowest speed at which the element is in `regime` or beyond (bisection in ln ω)
+            lo = np.full((m, nz), lo_w)
+            hi = np.full((m, nz), hi_w)
+            below_lo = np.stack([drag(np.exp(lo[k]), temps)[n][1] < regime
+                                 for k, n in enumerate(names)])
+            above_hi = np.stack([drag(np.exp(hi[k]), temps)[n][1] >= regime
+                                 for k, n in enumerate(names)])
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                for k, n in enumerate(names):
+                    reached = drag(np.exp(mid[k]), temps)[n][1] >= regime
+                    hi[k] = np.where(reached, mid[k], hi[k])
+                    lo[k] = np.where(reached, lo[k], mid[k])
+                if np.all(hi - lo <= 4e-16 * np.abs(hi)):
+                    break
+            edge = np.where(~below_lo, lo_w, np.where(~above_hi, hi_w, hi))
+            bounds[:, :, b] = edge
+        bounds[:, :, 1] = np.maximum(bounds[:, :, 1], bounds[:, :, 0])
+        # the bounds were found to round-off in ln ω; the axes are linear in ω (heating grows
+        # with ω², so ω spaces the nodes of a full gap better than ln ω)
+        w_min, w_max = domain.min_input_speed, domain.max_input_speed
+        speeds = np.clip(np.exp(bounds), w_min, w_max)
+        counts = (grid.drag_full_nodes, grid.drag_partial_nodes, grid.drag_dry_nodes)
+        if min(counts) < 2 or nz < 4:
+            raise ValueError("TableGrid: the drag tabulation needs at least 2 nodes per regime "
+                             "and 4 temperature nodes")
+        values = np.empty((m, nz, sum(counts)))
+        zero = np.zeros(m, dtype=bool)
+        for k, n in enumerate(names):
+            edges = [np.full(nz, w_min), speeds[k, :, 0], speeds[k, :, 1], np.full(nz, w_max)]
+            u = np.concatenate([edges[r][:, None] + (edges[r + 1] - edges[r])[:, None]
+                                * np.linspace(0.0, 1.0, c)[None, :]
+                                for r, c in enumerate(counts)], axis=1)  # (nz, nodes) ω_I
+            tau, _ = drag(u.ravel(), np.repeat(temps, u.shape[1]))[n]
+            zero[k] = bool(np.all(tau == 0.0))
+            values[k] = tau.reshape(u.shape)
+        return cls(gear, names, z, (w_min, w_max), speeds, values, counts, zero)
+
+
+def _cubic_weights(t):
+    """Lagrange weights of the nodes 0, 1, 2, 3 at position t (float or array): the cubic
+    through four uniformly spaced nodes (the regime boundaries of :class:`ElementDragTable`
+    are smooth in ln η0; linear interpolation misplaced them by up to 0.2 rpm at 41 nodes,
+    the cubic by < 1e-3 rpm)."""
+    t1, t2, t3 = t - 1.0, t - 2.0, t - 3.0
+    return (-t1 * t2 * t3 / 6.0, t * t2 * t3 / 2.0, -t * t1 * t3 / 2.0, t * t1 * t2 / 6.0)
 
 
 def _corners(nodes: np.ndarray, q: np.ndarray):
@@ -385,11 +614,14 @@ class LossTable:
 
     def __init__(self, layout: ComponentLayout, domain: TableDomain, grid: TableGrid,
                  lubricant: Lubricant, tables: dict[tuple[int, int], GearTable],
-                 meta: dict | None = None):
+                 meta: dict | None = None, drag: dict[int, ElementDragTable] | None = None):
         self.layout, self.domain, self.grid = layout, domain, grid
         self.lubricant = lubricant
         self.tables = tables
         self.meta = dict(meta or {})
+        #: open-element drag per gear (scope "total"; empty in the load-dependent scope or for a
+        #: gear without open elements with drag data)
+        self.drag: dict[int, ElementDragTable] = dict(drag or {})
 
     # ------------------------------------------------------------------ evaluation
     def ln_viscosity(self, oil_temperature_c) -> np.ndarray:
@@ -468,13 +700,14 @@ class LossTable:
         iz, fz = tab.corner(2, self._ln_viscosity_of(c))
         gx, gy, gz = 1.0 - fx, 1.0 - fy, 1.0 - fz
         weights = np.array([gx * gy * gz, gx * gy * fz, gx * fy * gz, gx * fy * fz,
-                            fx * gy * gz, fx * gy * fz, fx * fy * gz, fx * fy * fz]
-                           ).reshape(2, 2, 2)
-        sub = (slice(ix, ix + 2), slice(iy, iy + 2), slice(iz, iz + 2))
-        comps = np.exp(np.einsum("ijk,ijkc->c", weights, tab.ln_loss_torque[sub])) * w
+                            fx * gy * gz, fx * gy * fz, fx * fy * gz, fx * fy * fz])
+        flat, offsets, strides = tab.flat_nodes
+        # one gather of the 8 corner rows and one dot product (components and indicators)
+        v = np.exp(weights @ flat[offsets + (ix * strides[0] + iy * strides[1] + iz)])
+        n_c = tab.zero.size
+        comps = v[:n_c] * w
         comps[tab.zero] = 0.0
-        inds = np.exp(np.einsum("ijk,ijkc->c", weights, tab.ln_indicator[sub]))
-        return comps, inds
+        return comps, v[n_c:]
 
     def _ln_viscosity_of(self, oil_temperature_c: float) -> float:
         """ln η0 at one temperature, memoised per distinct value (an oil temperature changes
@@ -538,7 +771,13 @@ class LossTable:
                         progress(done, len(jobs))
         finally:
             _BUILD_MODEL = None
-        return cls(layout, domain, grid, lub, tables, meta)
+        drag = {}
+        if getattr(model, "spin_loss_model", None) is not None:  # scope "total"
+            for gear in sorted(model.transmission.gears if gears is None else gears):
+                tab = ElementDragTable.build(model, gear, domain, grid)
+                if tab is not None:
+                    drag[gear] = tab
+        return cls(layout, domain, grid, lub, tables, meta, drag)
 
     # ------------------------------------------------------------------ storage
     def save(self, path) -> None:
@@ -553,10 +792,15 @@ class LossTable:
             arrays[f"ind_{key}"] = tab.ln_indicator
             arrays[f"zero_{key}"] = tab.zero
             arrays[f"nc_{key}"] = np.array(tab.nonconverged)
+        for g, d in self.drag.items():
+            arrays[f"dragz_{g}"], arrays[f"dragb_{g}"] = d.z, d.bounds
+            arrays[f"dragv_{g}"], arrays[f"dragzero_{g}"] = d.values, d.zero
         header = {"format": TABLE_FORMAT, "layout": asdict(self.layout),
                   "domain": asdict(self.domain), "grid": asdict(self.grid),
                   "lubricant": asdict(self.lubricant), "meta": self.meta,
-                  "tables": [[g, s] for g, s in self.tables]}
+                  "tables": [[g, s] for g, s in self.tables],
+                  "drag": [[g, list(d.elements), list(d.speed_range), list(d.regime_nodes)]
+                           for g, d in self.drag.items()]}
         arrays["header"] = np.array(json.dumps(header))
         directory = os.path.dirname(path) or "."
         os.makedirs(directory, exist_ok=True)
@@ -590,6 +834,12 @@ class LossTable:
                     tables[(g, s)] = GearTable(g, s, f[f"x_{key}"], f[f"y_{key}"],
                                                f[f"z_{key}"], f[f"loss_{key}"], f[f"ind_{key}"],
                                                f[f"zero_{key}"], int(f[f"nc_{key}"]))
+                drag = {g: ElementDragTable(g, tuple(names), f[f"dragz_{g}"],
+                                            (float(speeds[0]), float(speeds[1])),
+                                            f[f"dragb_{g}"], f[f"dragv_{g}"],
+                                            cast(tuple[int, int, int], tuple(counts)),
+                                            f[f"dragzero_{g}"])
+                        for g, names, speeds, counts in header["drag"]}
         except (OSError, KeyError, json.JSONDecodeError, ValueError) as exc:
             if isinstance(exc, ValueError) and "format" in str(exc):
                 raise
@@ -598,7 +848,7 @@ class LossTable:
         layout = ComponentLayout(tuple(lay["stages"]), tuple(tuple(k) for k in lay["mesh_kinds"]),
                                  tuple(lay["components"]), tuple(lay["indicators"]))
         return cls(layout, TableDomain(**header["domain"]), TableGrid(**header["grid"]),
-                   Lubricant(**header["lubricant"]), tables, header.get("meta"))
+                   Lubricant(**header["lubricant"]), tables, header.get("meta"), drag)
 
     def describe(self) -> str:
         """A few lines for ``gearloss table info``."""
