@@ -13,28 +13,33 @@ per-component loss arrays in a :class:`SampleLosses`:
 ``out.evaluator[i]`` says which one produced sample i (``"exact"``, ``"table"``; ``""`` where no
 loss was computed). The table answers inside its domain; outside it, the exact solver does. In
 scope "total" the table interpolates the load-dependent components (solved with the drag
-torques in the power flow) and the load-independent ones (open-clutch/brake drag, bearing
-no-load drag, seals) are evaluated directly, exactly as the solver does
-(:meth:`ExactEvaluator.spin_columns`; see :mod:`gearloss_core.losstable` for why they are not
-tabulated).
+torques in the power flow) and the open elements' drag (its per-gear drag tabulation,
+:class:`~gearloss_core.losstable.ElementDragTable`, aligned to the drag's regime boundaries);
+the other load-independent parts (bearing no-load drag, seals) are closed forms in speed and
+oil temperature, evaluated per point (:class:`SpinPlan`). A table without drag tabulation (or a
+speed outside it) leaves all load-independent parts to the exact evaluation
+(:meth:`ExactEvaluator.spin_columns`; see :mod:`gearloss_core.losstable`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .lossmodel import LossModel
-from .losstable import SPIN_PREFIX, ComponentLayout, LossTable
+from .losstable import SPIN_PREFIX, ComponentLayout, ElementDragTable, LossTable
 from .powerflow import (DEFAULT_LOSS_ALLOCATION, DEFAULT_MAX_ITERATIONS,
                         DEFAULT_TORQUE_TOLERANCE, GearTrain, PowerFlowResult)
 from .spinloss import SpinLossModel
 from .transmission_data import Transmission
+from .units import RPM
 from .validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency
 
 EXACT = "exact"
 TABLE = "table"
+_NONE = np.zeros(0)
 
 
 @dataclass
@@ -336,6 +341,113 @@ class ExactEvaluator:
         return out
 
 
+class SpinPlan:
+    """The load-independent columns of one gear and load case (sign of the input torque, or
+    zero torque) as functions of the input speed ω_I and the oil temperature, for the table
+    evaluator.
+
+    Within a gear every relative speed is c ω_I with a constant c, and which planet bearings
+    get Palmgren M0 depends only on which stages the lossless flow loads (the case;
+    :mod:`gearloss_core.spinloss`). The plan takes c, the parts that lose and their data from
+    one exact evaluation at ω_I = 1 rad/s (:meth:`GearTrain.spin_losses`, the solver's code
+    path: the same parts, the same idle-shaft rule) and evaluates
+
+    - open elements: P = (τ_e/ω_I) ω_I |c_e ω_I|, τ_e/ω_I from the gear's
+      :class:`~gearloss_core.losstable.ElementDragTable`;
+    - planet and support bearings: P = z_p M0(ν, n) |c ω_I|, n = |c ω_I| in rpm, Palmgren's
+      M0 = 1e-7 f0 (ν n)^(2/3) d_m³ for ν n ≥ 2000 (ν in mm²/s), 160e-7 f0 d_m³ below
+      (N·mm, d_m in mm; :func:`gearloss_core.bearing.palmgren_moments`; A. Palmgren, *Ball and
+      Roller Bearing Engineering*, 3rd ed. (1959)), z_p the planets of the stage (1 for a
+      support bearing);
+    - seals: P = τ_s |c ω_I| (constant friction torque).
+
+    One point costs a few float operations per part (:meth:`point`); :meth:`evaluate` is the
+    same on arrays.
+    """
+
+    def __init__(self, exact: ExactEvaluator, gear: int, case: int,
+                 drag: ElementDragTable | None):
+        model = exact.spin_loss_model
+        assert model is not None   # only built in scope "total"
+        train = exact.train(gear)
+        tr = exact.transmission
+        ref = train.spin_losses(model, 1.0, float(case), 90.0, exact.loss_model,
+                                exact.unloaded_stage_bearing_loss)
+        layout = exact.layout
+        self.n_columns = len(layout.spin_parts)
+        self.drag = drag
+        #: (column, |c|, element index in the drag table) of each open element that drags
+        self.elements: list[tuple[int, float, int]] = []
+        #: (column, |c|, planets (1: support bearing), 1e-3 f0 d_m³ with d_m in mm) per bearing
+        self.bearings: list[tuple[int, float, float, float]] = []
+        self.seals: list[tuple[int, float, float]] = []  #: (column, |c|, τ_s)
+        names = drag.elements if drag is not None else ()
+        stages = {key: st for st, _, key in model._gear_parts(tr, train.engaged)[1]}
+        support = {b.name: b for b in tr.support_bearings}
+        for k, (group, name) in enumerate(layout.spin_parts):
+            part = getattr(ref, group).get(name)
+            if part is None or not part.torque[0] > 0.0:
+                continue  # engaged element, M0 not added in this case, no slip, idle shaft
+            c = abs(float(part.relative_speed[0]))
+            if group == "elements":
+                if name not in names:
+                    raise ValueError(f"the drag table of gear {gear} has no element {name!r}")
+                self.elements.append((k, c, names.index(name)))
+            elif group == "seals":
+                self.seals.append((k, c, float(part.torque[0])))
+            else:
+                if group == "planet_bearings":
+                    d_m, f0 = stages[name].bearing.pitch_diameter, model.planet_bearing_f0
+                else:
+                    d_m, f0 = support[name].pitch_diameter, support[name].f0
+                # M0 in N·m at x = ν n: 1e-7 coef x^(2/3) (x ≥ 2000), else 160e-7 coef
+                dm3 = (d_m * 1e3) ** 3
+                self.bearings.append((k, c, float(part.branches), 1e-3 * f0 * dm3))
+        #: (E,) rad/s per unit input speed: the element slips (NaN where engaged)
+        self.slip = np.full(len(layout.open_elements), np.nan)
+        for k, e in enumerate(layout.open_elements):
+            part = ref.elements.get(e)
+            if part is not None:
+                self.slip[k] = float(part.relative_speed[0])
+
+    def point(self, speed: float, nu_cst: float, z: float) -> tuple[np.ndarray, np.ndarray]:
+        """(spin columns (C_spin,) W, element slips (E,) rad/s) at one point: ω_I rad/s,
+        ν mm²/s and ln η0 of the oil (floats)."""
+        cols = [0.0] * self.n_columns
+        if self.elements:
+            assert self.drag is not None
+            per_speed = self.drag.point(speed, z)
+            for k, c, e in self.elements:
+                cols[k] = per_speed[e] * speed * (c * speed)
+        for k, c, mult, coef in self.bearings:
+            w = c * speed
+            x = nu_cst * (w / RPM)
+            m0 = 1e-7 * coef * x ** (2.0 / 3.0) if x >= 2000.0 else 160e-7 * coef
+            cols[k] = mult * m0 * w if w > 0.0 else 0.0
+        for k, c, tau in self.seals:
+            cols[k] = tau * c * speed
+        return np.array(cols), self.slip * speed
+
+    def evaluate(self, speed: np.ndarray, nu_cst: np.ndarray, z: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`point` on arrays (n,): (n, C_spin) W and (n, E) rad/s."""
+        cols = np.zeros((speed.size, self.n_columns))
+        if self.elements:
+            assert self.drag is not None
+            per_speed = self.drag.evaluate(speed, z)
+            for k, c, e in self.elements:
+                cols[:, k] = per_speed[:, e] * speed * (c * speed)
+        for k, c, mult, coef in self.bearings:
+            w = c * speed
+            x = nu_cst * (w / RPM)
+            m0 = np.where(x >= 2000.0, 1e-7 * coef * np.maximum(x, 0.0) ** (2.0 / 3.0),
+                          160e-7 * coef)
+            cols[:, k] = np.where(w > 0.0, mult * m0 * w, 0.0)
+        for k, c, tau in self.seals:
+            cols[:, k] = tau * c * speed
+        return cols, speed[:, None] * self.slip
+
+
 class TableEvaluator:
     """Losses from a :class:`~gearloss_core.losstable.LossTable` where it covers the sample,
     from the exact solver elsewhere (or everywhere if ``table`` is None: a configuration
@@ -348,6 +460,44 @@ class TableEvaluator:
         self.transmission, self.loss_model, self.layout = (exact.transmission, exact.loss_model,
                                                            exact.layout)
         self._kinematics: dict[tuple[int, int], tuple] = {}
+        self._plans: dict[tuple[int, int], SpinPlan | None] = {}
+        self._oil: dict[float, tuple[float, float]] = {}
+
+    def spin_plan(self, gear: int, case: int) -> SpinPlan | None:
+        """The :class:`SpinPlan` of a gear and case (sign of the input torque, 0 for zero
+        torque), cached; None where the table has no drag tabulation for the gear's open
+        elements (then :meth:`ExactEvaluator.spin_columns` answers)."""
+        key = (gear, case)
+        if key not in self._plans:
+            plan = None
+            spin = self.exact.spin_loss_model
+            if spin is not None and self.table is not None:
+                engaged = set(self.transmission.gears[gear])
+                has_open = any(el.drag is not None and n not in engaged
+                               for n, el in self.transmission.shift_elements.items())
+                drag = self.table.drag.get(gear)
+                if drag is not None or not has_open:
+                    plan = SpinPlan(self.exact, gear, case, drag)
+            self._plans[key] = plan
+        return self._plans[key]
+
+    def _oil_state(self, oil_temperature_c: float) -> tuple[float, float]:
+        """(ν mm²/s, ln η0 Pa·s) of the spin-loss model's oil at one temperature, memoised per
+        value (a live stream repeats its oil temperature)."""
+        hit = self._oil.get(oil_temperature_c)
+        if hit is None:
+            lub = self.exact.spin_loss_model.lubricant   # type: ignore[union-attr]
+            if len(self._oil) > 4096:
+                self._oil.clear()
+            hit = self._oil[oil_temperature_c] = (
+                float(lub.kinematic_viscosity(oil_temperature_c)) * 1e6,
+                math.log(float(lub.dynamic_viscosity(oil_temperature_c))))
+        return hit
+
+    def _spin_in_range(self, speed) -> np.ndarray | bool:
+        """Where the drag tabulation covers the speed (0 or inside the table domain)."""
+        d = self.table.domain   # type: ignore[union-attr]
+        return (speed == 0.0) | ((speed >= d.min_input_speed) & (speed <= d.max_input_speed))
 
     def _gear_kinematics(self, gear: int, sign: int):
         """(ratio, loaded stages (S,), carrier and planet speeds per unit input speed (S,)) of a
@@ -373,12 +523,23 @@ class TableEvaluator:
         if hit is None:
             return self.exact.evaluate_point(gear, w, t, oil_temperature_c)
         load_dependent, inds = hit
-        spin, slip = self.exact.spin_columns(gear, w, t, float(oil_temperature_c))
-        comps = np.concatenate([load_dependent, spin[0]])
+        c = float(oil_temperature_c)
+        plan = (self.spin_plan(gear, (t > 0.0) - (t < 0.0)) if self._spin_in_range(w)
+                else None)
+        if self.exact.spin_loss_model is None:  # the load-dependent scope: no spin columns
+            spin, slip = _NONE, _NONE
+        elif plan is not None:
+            spin, slip = plan.point(w, *self._oil_state(c))
+        else:
+            spins, slips = self.exact.spin_columns(gear, w, t, c)
+            spin, slip = spins[0], slips[0]
+        comps = np.concatenate([load_dependent, spin])
         ratio, loaded, wc, wp = self._gear_kinematics(gear, 1 if t >= 0 else -1)
-        w_out, t_out = balanced_output(w, t, float(comps.sum()), ratio)
-        return PointLosses(comps, inds, float(w_out), float(t_out),
-                           loaded & (w != 0) & (t != 0), w * wc, w * wp, TABLE, True, slip[0])
+        w_out = w / ratio
+        # the energy balance P_out = P_in − Σ P_c (balanced_output, here on floats)
+        t_out = (w * t - float(comps.sum())) / w_out if w_out != 0 else t * ratio
+        return PointLosses(comps, inds, w_out, t_out,
+                           loaded & (w != 0) & (t != 0), w * wc, w * wp, TABLE, True, slip)
 
     def evaluate(self, gears, input_speeds, input_torques, oil_temperatures_c,
                  valid=None) -> SampleLosses:
@@ -403,10 +564,30 @@ class TableEvaluator:
     def _fill_table(self, out: SampleLosses, gear: int, idx: np.ndarray) -> None:
         w, t = out.input_speed[idx], out.input_torque[idx]
         assert self.table is not None and out.element_slip is not None   # callers checked
-        load_dependent, inds = self.table.interpolate(gear, w, t, out.oil_temperature_c[idx])
-        # load-independent parts: evaluated directly (closed form in speed and temperature)
-        spin, out.element_slip[idx] = self.exact.spin_columns(gear, w, t,
-                                                              out.oil_temperature_c[idx])
+        temp = out.oil_temperature_c[idx]
+        load_dependent, inds = self.table.interpolate(gear, w, t, temp)
+        # load-independent parts: the drag tabulation and closed forms (SpinPlan) per case,
+        # the exact evaluation where there is none
+        spin = np.zeros((idx.size, len(self.layout.spin_parts)))
+        slip = np.full((idx.size, len(self.layout.open_elements)), np.nan)
+        case = np.sign(t).astype(int)
+        in_range = self._spin_in_range(w)
+        rest = ~in_range
+        for k in (1, -1, 0):
+            sel = in_range & (case == k)
+            if not sel.any():
+                continue
+            plan = self.spin_plan(gear, k)
+            if plan is None:
+                rest |= sel
+                continue
+            lub = self.exact.spin_loss_model.lubricant   # type: ignore[union-attr]
+            tc = temp[sel]
+            spin[sel], slip[sel] = plan.evaluate(w[sel], lub.kinematic_viscosity(tc) * 1e6,
+                                                 np.log(lub.dynamic_viscosity(tc)))
+        if rest.any():
+            spin[rest], slip[rest] = self.exact.spin_columns(gear, w[rest], t[rest], temp[rest])
+        out.element_slip[idx] = slip
         comps = np.hstack([load_dependent, spin])
         out.components[idx], out.indicators[idx] = comps, inds
         for sign in (1, -1):

@@ -7,13 +7,16 @@ of the bundled bags within 0.5 % per component; zero speed/torque exactly zero; 
 ≤ 1e-9 relative. The table used is the default one (default grid and domain), built once per
 session (tests/conftest.py): the default configuration, i.e. allocation "carrier" and scope
 "total" — the table interpolates the load-dependent components of the total-scope solve and the
-load-independent ones are evaluated directly (gearloss_core.losstable), so the bounds hold for
-the total loss including drag. The load-dependent scope has its own table
+open elements' drag comes from the per-gear drag tabulation and the other load-independent parts
+are closed forms evaluated per point (gearloss_core.losstable, evaluators.SpinPlan), so the
+bounds hold for the total loss including drag; the drag tabulation has its own bound near the
+regime boundaries (test_element_drag_table_near_the_regime_boundaries). The load-dependent scope has its own table
 (test_load_dependent_scope_table).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -28,6 +31,11 @@ from gearloss_core.losstable import LossTable, TableDomain, TableGrid, graded_no
 RPM = math.pi / 30.0
 ROOT = Path(__file__).resolve().parents[1]
 SEED = 20261217
+#: Bound of the open elements' drag tabulation against the exact model, per element and point:
+#: |ΔP| ≤ max(DRAG_ABS_W, DRAG_REL · P) (measured, boundary-dense points: see
+#: test_element_drag_table_near_the_regime_boundaries).
+DRAG_ABS_W = 1.0
+DRAG_REL = 0.01
 
 
 def random_samples(rng, n, gears, domain: TableDomain):
@@ -127,8 +135,9 @@ def test_single_point_path_equals_the_vectorised_one(random_comparison, table_mo
 
 def test_zero_speed_and_zero_torque_are_exactly_zero(table_model):
     """Zero speed: no loss at all. Zero torque at speed: no load-dependent loss (no loaded
-    contact), and in the default scope "total" the drag of the idling train, as the exact solver
-    gives it (the load-independent parts are evaluated, not interpolated)."""
+    contact), and in the default scope "total" the drag of the idling train as the exact solver
+    gives it: the closed-form parts (planet-bearing M0 of every stage, none being loaded) to
+    round-off, the open elements' drag within the drag tabulation's bound."""
     gears = sorted(table_model.transmission.gears)
     n = len(gears)
     args = (np.r_[gears, gears], np.r_[np.zeros(n), np.full(n, 300.0)],
@@ -139,23 +148,36 @@ def test_zero_speed_and_zero_torque_are_exactly_zero(table_model):
     assert np.all(out.load_dependent_loss == 0.0) and np.all(ex.load_dependent_loss == 0.0)
     assert np.all(out.total_loss[:n] == 0.0) and np.all(ex.total_loss[:n] == 0.0)
     assert np.all(out.load_independent_loss[n:] > 0.0)  # open elements drag at 300 rad/s
-    np.testing.assert_allclose(out.components, ex.components, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(out.output_torque, ex.output_torque, rtol=1e-9, atol=1e-12)
+    lay = table_model.evaluator.layout
+    drag = lay.spin_kind_columns("clutch_drag")
+    rest = [i for i in range(len(lay.components)) if i not in drag]
+    np.testing.assert_allclose(out.components[:, rest], ex.components[:, rest], rtol=1e-12,
+                               atol=1e-12)
+    assert np.array_equal(out.components[:, drag] == 0.0, ex.components[:, drag] == 0.0)
+    err = np.abs(out.components[:, drag] - ex.components[:, drag])
+    assert np.all(err <= np.maximum(DRAG_ABS_W, DRAG_REL * ex.components[:, drag])), err.max()
+    # the energy balance of the table's own losses (P_in = 0 at zero torque)
+    np.testing.assert_allclose(out.output_power, out.input_power - out.total_loss, rtol=1e-12,
+                               atol=1e-9)
 
 
 def test_load_independent_parts_equal_the_solver_and_the_shift_table(random_comparison,
                                                                      table_model):
-    """Scope "total": the spin parts of a table result are those of the exact solve (same code
-    path, no interpolation), the per-element slip/drag/loss the message needs follow the
+    """Scope "total": the closed-form spin parts of a table result (bearing no-load drag, seals)
+    are those of the exact solve to round-off, the open elements' drag is within the drag
+    tabulation's bound, the per-element slip/drag/loss the message needs follow the
     kinematics, and the open elements of each gear are the shift table's disengaged ones."""
     g, w, t, c, tab, ex = random_comparison
     lay = table_model.evaluator.layout
     assert lay.spin_parts and table_model.scope == "total"
-    spin = slice(lay.n_load_dependent, None)
-    np.testing.assert_allclose(tab.components[:, spin], ex.components[:, spin], rtol=1e-12,
+    drag = lay.spin_kind_columns("clutch_drag")
+    closed = [i for i in range(lay.n_load_dependent, len(lay.components)) if i not in drag]
+    assert drag and closed
+    np.testing.assert_allclose(tab.components[:, closed], ex.components[:, closed], rtol=1e-12,
                                atol=1e-12)
-    for name in ("load_independent_loss", "clutch_drag_loss", "bearing_no_load_loss",
-                 "seal_loss"):
+    err = np.abs(tab.components[:, drag] - ex.components[:, drag])
+    assert np.all(err <= np.maximum(DRAG_ABS_W, DRAG_REL * ex.components[:, drag])), err.max()
+    for name in ("bearing_no_load_loss", "seal_loss"):
         np.testing.assert_allclose(getattr(tab, name), getattr(ex, name), rtol=1e-12,
                                    atol=1e-12, err_msg=name)
     np.testing.assert_allclose(tab.load_independent_loss, tab.clutch_drag_loss
@@ -320,6 +342,22 @@ def test_save_load_roundtrip_and_atomic_write(table_model, tmp_path):
     assert back.layout == table.layout and back.domain == table.domain
     for key, tab in table.tables.items():
         np.testing.assert_array_equal(back.tables[key].ln_loss_torque, tab.ln_loss_torque)
+    assert sorted(back.drag) == sorted(table.drag) and table.drag
+    for g, d in table.drag.items():
+        b = back.drag[g]
+        assert (b.elements, b.speed_range, b.regime_nodes) == (d.elements, d.speed_range,
+                                                                d.regime_nodes)
+        for name in ("z", "bounds", "values", "zero"):
+            np.testing.assert_array_equal(getattr(b, name), getattr(d, name))
+    # a table of the previous format (no drag tabulation) is refused, not misread
+    with np.load(path) as f:
+        arrays = dict(f)
+    header = json.loads(str(arrays["header"]))
+    header["format"] = 1
+    arrays["header"] = np.array(json.dumps(header))
+    np.savez(tmp_path / "old.npz", **arrays)
+    with pytest.raises(ValueError, match="format 1"):
+        LossTable.load(tmp_path / "old.npz")
     (tmp_path / "bad.npz").write_bytes(b"not a table")
     with pytest.raises(ValueError, match="not a readable loss table"):
         LossTable.load(tmp_path / "bad.npz")
@@ -406,3 +444,80 @@ def test_table_key_follows_the_content_not_the_path(tmp_path):
     copy.write_text(copy.read_text().replace("face_width_mm = ", "face_width_mm = 1", 1))
     other = TransmissionModel(load_transmission(copy), "ehl")
     assert table_key(other, default_domain(other), DEFAULT_GRID) != key
+
+
+def _exact_regime_boundaries(spin_model, drag, unit_1, unit_2, temps):
+    """Input speeds (rad/s) at which an open element's gap stops being full and runs dry, at
+    each temperature: bisection (60 halvings of ln ω) on the regime of the exact model
+    (SpinLossModel.clutch_drag, wetted radius r_o, between, r_i), independent of the table."""
+    out = []
+    for regime in (1, 2):
+        lo = np.full(temps.size, math.log(1.0 * RPM))
+        hi = np.full(temps.size, math.log(7000.0 * RPM))
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            w = np.exp(mid)
+            _, r_e, _ = spin_model.clutch_drag(drag, w * unit_1, w * unit_2, temps)
+            reached = (r_e < drag.outer_radius) if regime == 1 else (r_e <= drag.inner_radius)
+            hi, lo = np.where(reached, mid, hi), np.where(reached, lo, mid)
+        out.append(np.exp(hi))
+    return out
+
+
+def test_element_drag_table_near_the_regime_boundaries(table_model):
+    """The open elements' drag tabulation (losstable.ElementDragTable) against the exact model
+    (SpinLossModel, the film-temperature solve) at points dense around the kinks: for every
+    gear and open element, at 6 random oil temperatures, the two regime boundary speeds found
+    here by bisection on the exact model, and points at ±0.01 %, ±0.1 %, ±1 % and ±5 % of
+    them, plus 100 random points per gear. Bound per element and point: |ΔP| ≤ 1 W or ≤ 1 % of
+    P (DRAG_ABS_W, DRAG_REL); measured worst 0.53 W and 0.62 % above 1 W (3528 points; at
+    random points of all gears, 0.76 W at 1.9 kW, reverse, 920 rpm, 21 °C). A grid that ignored the kinks misses them by up to 13× a point's total
+    (losstable module docstring)."""
+    ev, tr = table_model.evaluator, table_model.transmission
+    spin_model = table_model.spin_loss_model
+    lay = ev.layout
+    rng = np.random.default_rng(SEED + 5)
+    d = ev.table.domain
+    worst_abs, worst_rel, checked = 0.0, 0.0, 0
+    for gear in sorted(tr.gears):
+        unit = table_model.train(gear).unit_member_speeds()
+        engaged = set(tr.gears[gear])
+        for name in lay.open_elements:
+            if name in engaged:
+                continue
+            el = tr.shift_elements[name]
+            u1 = unit[el.members[0]]
+            u2 = unit[el.members[1]] if len(el.members) > 1 else 0.0
+            temps = rng.uniform(d.min_oil_temperature_c, d.max_oil_temperature_c, 6)
+            speeds, temp_of = [], []
+            for edge in _exact_regime_boundaries(spin_model, el.drag, u1, u2, temps):
+                for f in (1e-4, 1e-3, 1e-2, 5e-2):
+                    for sgn in (-1.0, 1.0):
+                        speeds.append(edge * (1.0 + sgn * f))
+                        temp_of.append(temps)
+            w = np.concatenate(speeds + [rng.uniform(d.min_input_speed, d.max_input_speed,
+                                                     100)])
+            c = np.concatenate(temp_of + [rng.uniform(d.min_oil_temperature_c,
+                                                      d.max_oil_temperature_c, 100)])
+            keep = (w >= d.min_input_speed) & (w <= d.max_input_speed)
+            w, c = w[keep], c[keep]
+            torque, _, _ = spin_model.clutch_drag(el.drag, w * u1, w * u2, c)
+            exact = torque * np.abs(w * (u1 - u2))
+            out = ev.evaluate(np.full(w.size, gear), w, np.full(w.size, 100.0), c)
+            assert (out.evaluator == "table").all()
+            got = out.component(f"spin.elements.{name}")
+            err = np.abs(got - exact)
+            assert np.all(err <= np.maximum(DRAG_ABS_W, DRAG_REL * exact)), (
+                gear, name, float(err.max()), float(w[np.argmax(err)] / RPM))
+            big = exact > 1.0
+            worst_abs = max(worst_abs, float(err.max()))
+            worst_rel = max(worst_rel, float((err[big] / exact[big]).max(initial=0.0)))
+            checked += w.size
+            # the one-point path: the same numbers
+            for i in range(0, w.size, 17):
+                one = ev.evaluate_point(gear, w[i], 100.0, c[i])
+                assert one.components[lay.index(f"spin.elements.{name}")] == pytest.approx(
+                    got[i], rel=1e-12, abs=1e-12)
+    assert checked > 2000
+    print(f"drag tabulation near the kinks: {checked} points, worst {worst_abs:.3f} W, "
+          f"{worst_rel:.2%} above 1 W")
