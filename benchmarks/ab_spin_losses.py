@@ -3,21 +3,26 @@ exact point, spin losses alone — for two checkouts in one run, alternating (ne
 checkouts, so ``make benchmark``, which runs ``bench_*.py``, does not run it).
 
     PYTHONPATH=. .venv/bin/python benchmarks/ab_spin_losses.py --table PATH.npz \\
-        --baseline /path/to/old/checkout [--rounds 3]
+        --baseline /path/to/old/checkout [--baseline-table OLD.npz] [--rounds 3]
 
-``--table``: a loss table file (``gearloss table info`` shows where the cache keeps it). Both
-checkouts evaluate with that same file (loaded directly, ``LossTable.load``), so the
-interpolated load-dependent part is identical on both sides and only the load-independent
-evaluation differs (like for like). Each round runs one child process per checkout (this
-script with ``--child``, the checkout first on ``sys.path``), alternating; every figure is the
-median over rounds of the child's median of repeats.
+``--table``: a loss table file (``gearloss table info`` shows where the cache keeps it).
+``--baseline-table``: the baseline checkout's table, where its table format differs (format 1
+has no drag tabulation; default: ``--table``). Both files must be built from the same physics
+(the same transmission, loss model and settings), so that the interpolated load-dependent part
+is the same on both sides and only the load-independent evaluation and the per-point overhead
+differ (like for like). Each round runs one child process per checkout (this script with
+``--child``, the checkout first on ``sys.path``), alternating; every figure is the median over
+rounds of the child's median of repeats.
 
 Points (forward gears G1–G8, the defaults: allocation "carrier", scope "total"): single points
 at 2250 rpm / 150 N·m / 90 °C (warm) and at 800 rpm / 150 N·m / 20 °C (cold: every gear has
 wetted open gaps whose film temperature is iterated), the exact solve of the warm point, and a
-batch
-of 1000 samples (fixed seed) over all forward gears, 500–6000 rpm, ±(5–450) N·m, 20–120 °C.
-Medians over gears are of per-gear medians; "per point" in the batch is the batch time / 1000.
+batch of 1000 samples (fixed seed) over all forward gears, 500–6000 rpm, ±(5–450) N·m,
+20–120 °C. "load-dependent scope": the same table file evaluated without the spin-loss model
+(the interpolation and the per-point overhead of that scope; its values are those of the
+total-scope table, its time is the scope's). "batch of one": ``evaluate`` with one sample, the
+live node's call, for the table and the exact evaluator. Medians over gears are of per-gear
+medians; "per point" in the batch is the batch time / 1000.
 """
 
 from __future__ import annotations
@@ -43,7 +48,10 @@ def child(table_path: str, repeat: int) -> dict:
 
     model = TransmissionModel(None, "ehl")  # exact, defaults (scope total)
     exact = model.evaluator
-    table = TableEvaluator(exact, LossTable.load(table_path))
+    loss_table = LossTable.load(table_path)
+    table = TableEvaluator(exact, loss_table)
+    paper = TableEvaluator(TransmissionModel(None, "ehl", scope="load-dependent").evaluator,
+                           loss_table)
     out: dict = {}
     w = 2250.0 * RPM
     for label, speed, oil in (("warm", w, 90.0), ("cold", 800.0 * RPM, 20.0)):
@@ -51,9 +59,18 @@ def child(table_path: str, repeat: int) -> dict:
             lambda g=g: table.evaluate_point(g, speed, 150.0, oil), repeat) for g in GEARS]
         out[f"spin_point_{label}"] = [median_time(
             lambda g=g: exact.spin_columns(g, speed, 150.0, oil), repeat) for g in GEARS]
+    out["table_point_load_dependent"] = [median_time(
+        lambda g=g: paper.evaluate_point(g, w, 150.0, 90.0), repeat) for g in GEARS]
+    out["table_batch_of_one"] = [median_time(
+        lambda g=g: table.evaluate([g], [w], [150.0], [90.0]), repeat) for g in GEARS]
+    out["exact_batch_of_one"] = [median_time(
+        lambda g=g: exact.evaluate([g], [w], [150.0], [90.0]), max(repeat // 10, 5), warmup=1)
+        for g in GEARS]
     out["exact_point_warm"] = [median_time(
         lambda g=g: exact.evaluate_point(g, w, 150.0, 90.0), max(repeat // 10, 5), warmup=1)
         for g in GEARS]
+    out["table_point_evaluators"] = sorted({table.evaluate_point(g, w, 150.0, 90.0).evaluator
+                                            for g in GEARS})
     rng = np.random.default_rng(0)
     n = 1000
     ws = rng.uniform(500.0, 6000.0, n) * RPM
@@ -84,6 +101,7 @@ def main() -> None:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--table", required=True)
     ap.add_argument("--baseline", help="checkout of the previous code (e.g. a git worktree)")
+    ap.add_argument("--baseline-table", help="the baseline's table file (default --table)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--repeat", type=int, default=200)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -92,11 +110,13 @@ def main() -> None:
         print(json.dumps(child(args.table, args.repeat)))
         return
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    sides = {"now": here} | ({"baseline": args.baseline} if args.baseline else {})
+    sides = {"now": (here, args.table)} | ({"baseline": (
+        args.baseline, args.baseline_table or args.table)} if args.baseline else {})
     runs: dict[str, list[dict]] = {k: [] for k in sides}
     for r in range(args.rounds):
-        for name, checkout in (sides.items() if r % 2 == 0 else reversed(sides.items())):
-            runs[name].append(run_child(checkout, args.table, args.repeat))
+        for name, (checkout, table) in (sides.items() if r % 2 == 0
+                                        else reversed(sides.items())):
+            runs[name].append(run_child(checkout, table, args.repeat))
     print(f"{args.rounds} rounds, alternating; load average {os.getloadavg()[0]:.1f}")
 
     def per_gear(name, key):  # median over rounds of each gear, then over gears
@@ -111,6 +131,12 @@ def main() -> None:
             ("table point, 800 rpm, 20 °C", "table_point_cold", 1e6, "µs"),
             ("spin losses alone, one point, 2250 rpm, 90 °C", "spin_point_warm", 1e6, "µs"),
             ("spin losses alone, one point, 800 rpm, 20 °C", "spin_point_cold", 1e6, "µs"),
+            ("table point, load-dependent scope, 2250 rpm, 90 °C", "table_point_load_dependent",
+             1e6, "µs"),
+            ("TableEvaluator.evaluate, batch of one, 2250 rpm, 90 °C", "table_batch_of_one",
+             1e6, "µs"),
+            ("ExactEvaluator.evaluate, batch of one, 2250 rpm, 90 °C", "exact_batch_of_one",
+             1e3, "ms"),
             ("exact point, 2250 rpm, 90 °C", "exact_point_warm", 1e3, "ms")]
     for label, key, scale, unit in rows:
         cells = []
@@ -126,7 +152,8 @@ def main() -> None:
         exact_ms = per_gear(name, "exact_point_warm")
         table_us = per_gear(name, "table_point_warm")
         print(f"{name}: exact / table point (means over gears) "
-              f"{exact_ms[1] / table_us[1]:.0f}×; batch answered by "
+              f"{exact_ms[1] / table_us[1]:.0f}×, (medians) {exact_ms[0] / table_us[0]:.0f}×; "
+              f"points answered by {runs[name][0]['table_point_evaluators']}, batch by "
               f"{runs[name][0]['batch_evaluators']}, {runs[name][0]['batch_valid']} valid")
 
 

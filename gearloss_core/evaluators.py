@@ -410,9 +410,9 @@ class SpinPlan:
             if part is not None:
                 self.slip[k] = float(part.relative_speed[0])
 
-    def point(self, speed: float, nu_cst: float, z: float) -> tuple[np.ndarray, np.ndarray]:
-        """(spin columns (C_spin,) W, element slips (E,) rad/s) at one point: ω_I rad/s,
-        ν mm²/s and ln η0 of the oil (floats)."""
+    def point(self, speed: float, nu_cst: float, z: float) -> tuple[list[float], np.ndarray]:
+        """(spin columns (C_spin,) W as a list, element slips (E,) rad/s) at one point: ω_I
+        rad/s, ν mm²/s and ln η0 of the oil (floats)."""
         cols = [0.0] * self.n_columns
         if self.elements:
             assert self.drag is not None
@@ -426,7 +426,7 @@ class SpinPlan:
             cols[k] = mult * m0 * w if w > 0.0 else 0.0
         for k, c, tau in self.seals:
             cols[k] = tau * c * speed
-        return np.array(cols), self.slip * speed
+        return cols, self.slip * speed
 
     def evaluate(self, speed: np.ndarray, nu_cst: np.ndarray, z: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
@@ -462,6 +462,7 @@ class TableEvaluator:
         self._kinematics: dict[tuple[int, int], tuple] = {}
         self._plans: dict[tuple[int, int], SpinPlan | None] = {}
         self._oil: dict[float, tuple[float, float]] = {}
+        self._stacked: dict[tuple[int, int], tuple] = {}
 
     def spin_plan(self, gear: int, case: int) -> SpinPlan | None:
         """The :class:`SpinPlan` of a gear and case (sign of the input torque, 0 for zero
@@ -524,22 +525,37 @@ class TableEvaluator:
             return self.exact.evaluate_point(gear, w, t, oil_temperature_c)
         load_dependent, inds = hit
         c = float(oil_temperature_c)
-        plan = (self.spin_plan(gear, (t > 0.0) - (t < 0.0)) if self._spin_in_range(w)
-                else None)
         if self.exact.spin_loss_model is None:  # the load-dependent scope: no spin columns
-            spin, slip = _NONE, _NONE
-        elif plan is not None:
-            spin, slip = plan.point(w, *self._oil_state(c))
+            comps, slip = load_dependent, _NONE
         else:
-            spins, slips = self.exact.spin_columns(gear, w, t, c)
-            spin, slip = spins[0], slips[0]
-        comps = np.concatenate([load_dependent, spin])
-        ratio, loaded, wc, wp = self._gear_kinematics(gear, 1 if t >= 0 else -1)
+            plan = (self.spin_plan(gear, (t > 0.0) - (t < 0.0)) if self._spin_in_range(w)
+                    else None)
+            if plan is not None:
+                spin, slip = plan.point(w, *self._oil_state(c))
+            else:
+                spins, slips = self.exact.spin_columns(gear, w, t, c)
+                spin, slip = spins[0], slips[0]
+            comps = np.empty(len(self.layout.components))
+            n_ld = load_dependent.size
+            comps[:n_ld], comps[n_ld:] = load_dependent, spin
+        ratio, loaded, unit_speeds = self._point_kinematics(gear, 1 if t >= 0 else -1)
         w_out = w / ratio
         # the energy balance P_out = P_in − Σ P_c (balanced_output, here on floats)
-        t_out = (w * t - float(comps.sum())) / w_out if w_out != 0 else t * ratio
+        t_out = (w * t - math.fsum(comps.tolist())) / w_out if w_out != 0 else t * ratio
+        speeds = w * unit_speeds   # carrier and planet speeds of every stage
         return PointLosses(comps, inds, w_out, t_out,
-                           loaded & (w != 0) & (t != 0), w * wc, w * wp, TABLE, True, slip)
+                           loaded.copy() if w != 0 and t != 0 else np.zeros_like(loaded),
+                           speeds[0], speeds[1], TABLE, True, slip)
+
+    def _point_kinematics(self, gear: int, sign: int):
+        """:meth:`_gear_kinematics` with carrier and planet speeds stacked (2, S) (one product
+        per point), cached."""
+        key = (gear, sign)
+        hit = self._stacked.get(key)
+        if hit is None:
+            ratio, loaded, wc, wp = self._gear_kinematics(gear, sign)
+            hit = self._stacked[key] = (ratio, loaded, np.vstack([wc, wp]))
+        return hit
 
     def evaluate(self, gears, input_speeds, input_torques, oil_temperatures_c,
                  valid=None) -> SampleLosses:

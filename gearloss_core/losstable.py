@@ -342,6 +342,9 @@ class ComponentLayout:
 #: ln τ of a component that is exactly zero at a node where it is not zero elsewhere
 #: (a floor: exp gives 1e-30 N·m, i.e. nothing).
 _LN_FLOOR = math.log(1e-30)
+#: ln τ of a component identically zero in a gear and sign, in the one-point layout
+#: (:attr:`GearTable.flat_nodes`): exp of it, weighted by any corner weights summing to 1, is 0.
+_LN_ZERO = -1e300
 
 
 @dataclass
@@ -376,20 +379,31 @@ class GearTable:
         nx, ny, nz = self.ln_loss_torque.shape[:3]
         flat = np.concatenate([self.ln_loss_torque, self.ln_indicator], axis=-1).reshape(
             nx * ny * nz, -1).astype(float)
+        # a component identically zero: ln τ = −1e300, so that exp of any convex combination
+        # of the corners is exactly 0 (no mask per point; −inf would give 0 · −inf = NaN)
+        flat[:, :self.zero.size][:, self.zero] = _LN_ZERO
         sx, sy = ny * nz, nz
         offsets = np.array([0, 1, sy, sy + 1, sx, sx + 1, sx + sy, sx + sy + 1])
         return flat, offsets, (sx, sy)
 
+    @cached_property
+    def node_lists(self) -> tuple[list[float], list[float], list[float]]:
+        """:attr:`coordinates` as Python lists (the one-point path bisects them)."""
+        x, y, z = (c.tolist() for c in self.coordinates)
+        return x, y, z
+
     def corner(self, axis: int, q: float) -> tuple[int, float]:
-        """Lower node index and fraction of one query coordinate on an axis (0 ln ω_I,
+        """Lower node index and fraction of one query coordinate on an axis (0 √ω_I,
         1 ln |T_I|, 2 ln η0; :attr:`coordinates`)."""
-        nodes = self.__dict__.get("_node_lists")
-        if nodes is None:
-            nodes = self._node_lists = tuple(c.tolist() for c in self.coordinates)
-        a = nodes[axis]
-        i = min(max(bisect.bisect_right(a, q) - 1, 0), len(a) - 2)
-        f = (q - a[i]) / (a[i + 1] - a[i])
-        return i, (0.0 if f < 0.0 else 1.0 if f > 1.0 else f)
+        return _corner(self.node_lists[axis], q)
+
+
+def _corner(nodes: list[float], q: float) -> tuple[int, float]:
+    """Lower node index and fraction (clamped to [0, 1]) of one query in sorted nodes."""
+    i = bisect.bisect_right(nodes, q) - 1
+    i = 0 if i < 0 else len(nodes) - 2 if i > len(nodes) - 2 else i
+    f = (q - nodes[i]) / (nodes[i + 1] - nodes[i])
+    return i, (0.0 if f < 0.0 else 1.0 if f > 1.0 else f)
 
 
 #: Regimes of an open wet clutch gap (:func:`gearloss_core.drag.wetted_outer_radius`), in the
@@ -429,31 +443,40 @@ class ElementDragTable:
     zero: np.ndarray  #: (m,) bool: the element never slips in this gear (no drag)
 
     @cached_property
-    def _lists(self):
-        """Python lists of the nodes for the one-point path (indexing a list is cheaper than
-        indexing an array for a scalar)."""
-        return (self.bounds.tolist(), self.values.tolist(), self.zero.tolist())
+    def _scalar_layout(self):
+        """The nodes as Python floats and lists for the one-point path (indexing a list is
+        cheaper than indexing an array for a scalar): (z0, rows per unit z, nz, the speed
+        range, the regime node counts, per element None (no drag) or (ω_a per row, ω_b per
+        row, values per row))."""
+        z0 = float(self.z[0])
+        per = [None if zero else (b[:, 0].tolist(), b[:, 1].tolist(), v.tolist())
+               for b, v, zero in zip(self.bounds, self.values, self.zero.tolist())]
+        return (z0, (self.z.size - 1) / (float(self.z[-1]) - z0), self.z.size,
+                self.speed_range, self.regime_nodes, per)
 
     def point(self, speed: float, z: float) -> list[float]:
         """τ_e/ω_I (N·m per rad/s) of every element at one point (floats, no arrays)."""
-        bounds, values, zero = self._lists
-        z0, nz = float(self.z[0]), self.z.size
-        q = (z - z0) / (float(self.z[-1]) - z0) * (nz - 1)
-        j = min(max(int(q), 0), nz - 2)
-        f = min(max(q - j, 0.0), 1.0)
-        lo_w, hi_w = self.speed_range
-        nf, np_, nd = self.regime_nodes
-        j0 = min(max(j - 1, 0), nz - 4)
+        z0, rows_per_z, nz, (lo_w, hi_w), (nf, np_, nd), per = self._scalar_layout
+        q = (z - z0) * rows_per_z
+        j = int(q) if q > 0.0 else 0
+        if j > nz - 2:
+            j = nz - 2
+        f = q - j
+        f = 0.0 if f < 0.0 else 1.0 if f > 1.0 else f
+        j0 = j - 1 if j > 0 else 0
+        if j0 > nz - 4:
+            j0 = nz - 4
         c0, c1, c2, c3 = _cubic_weights(q - j0)
         out = []
-        for k in range(len(self.elements)):
-            if zero[k]:
+        for element in per:
+            if element is None:
                 out.append(0.0)
                 continue
-            r = bounds[k]
-            b0, b1, b2, b3 = r[j0], r[j0 + 1], r[j0 + 2], r[j0 + 3]
-            ba = c0 * b0[0] + c1 * b1[0] + c2 * b2[0] + c3 * b3[0]
-            bb = max(c0 * b0[1] + c1 * b1[1] + c2 * b2[1] + c3 * b3[1], ba)
+            a, b, values = element
+            ba = c0 * a[j0] + c1 * a[j0 + 1] + c2 * a[j0 + 2] + c3 * a[j0 + 3]
+            bb = c0 * b[j0] + c1 * b[j0 + 1] + c2 * b[j0 + 2] + c3 * b[j0 + 3]
+            if bb < ba:
+                bb = ba
             if speed < ba:
                 lo, hi, n, off = lo_w, ba, nf, 0
             elif speed < bb:
@@ -461,19 +484,21 @@ class ElementDragTable:
             else:
                 lo, hi, n, off = bb, hi_w, nd, nf + np_
             u = (speed - lo) / (hi - lo) * (n - 1) if hi > lo else 0.0
-            i = min(max(int(u), 0), n - 2)
-            g = min(max(u - i, 0.0), 1.0)
-            r0, r1 = values[k][j], values[k][j + 1]
+            i = int(u) if u > 0.0 else 0
+            if i > n - 2:
+                i = n - 2
+            g = u - i
+            g = 0.0 if g < 0.0 else 1.0 if g > 1.0 else g
+            r0, r1 = values[j], values[j + 1]
             i += off
-            v = ((1.0 - f) * (r0[i] + g * (r0[i + 1] - r0[i]))
-                 + f * (r1[i] + g * (r1[i + 1] - r1[i])))
-            out.append(v)
+            lower = r0[i] + g * (r0[i + 1] - r0[i])
+            out.append(lower + f * (r1[i] + g * (r1[i + 1] - r1[i]) - lower))
         return out
 
     def evaluate(self, speed: np.ndarray, z: np.ndarray) -> np.ndarray:
         """τ_e/ω_I (n, m) at n points (arrays (n,)): :meth:`point` vectorised."""
-        nz = self.z.size
-        q = (z - self.z[0]) / (self.z[-1] - self.z[0]) * (nz - 1)
+        z0, rows_per_z, nz = self._scalar_layout[:3]
+        q = (z - z0) * rows_per_z
         j = np.clip(q.astype(int), 0, nz - 2)
         f = np.clip(q - j, 0.0, 1.0)
         lo_w, hi_w = self.speed_range
@@ -695,19 +720,19 @@ class LossTable:
         if not (d.min_input_speed <= w <= d.max_input_speed
                 and d.min_input_torque <= abs(t) <= limit):
             return None
-        ix, fx = tab.corner(0, math.sqrt(w))
-        iy, fy = tab.corner(1, math.log(abs(t)))
-        iz, fz = tab.corner(2, self._ln_viscosity_of(c))
+        ix, fx = _corner(tab.node_lists[0], math.sqrt(w))
+        iy, fy = _corner(tab.node_lists[1], math.log(abs(t)))
+        iz, fz = _corner(tab.node_lists[2], self._ln_viscosity_of(c))
         gx, gy, gz = 1.0 - fx, 1.0 - fy, 1.0 - fz
         weights = np.array([gx * gy * gz, gx * gy * fz, gx * fy * gz, gx * fy * fz,
                             fx * gy * gz, fx * gy * fz, fx * fy * gz, fx * fy * fz])
         flat, offsets, strides = tab.flat_nodes
-        # one gather of the 8 corner rows and one dot product (components and indicators)
-        v = np.exp(weights @ flat[offsets + (ix * strides[0] + iy * strides[1] + iz)])
+        # one gather of the 8 corner rows and one dot product (components and indicators);
+        # the identically zero components come out as exactly 0 (flat_nodes)
+        v = np.exp(weights @ flat.take(offsets + (ix * strides[0] + iy * strides[1] + iz),
+                                       axis=0))
         n_c = tab.zero.size
-        comps = v[:n_c] * w
-        comps[tab.zero] = 0.0
-        return comps, v[n_c:]
+        return v[:n_c] * w, v[n_c:]
 
     def _ln_viscosity_of(self, oil_temperature_c: float) -> float:
         """ln η0 at one temperature, memoised per distinct value (an oil temperature changes
