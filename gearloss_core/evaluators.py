@@ -40,6 +40,9 @@ from .validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency
 EXACT = "exact"
 TABLE = "table"
 _NONE = np.zeros(0)
+#: Sample series up to this size are answered point by point (:meth:`TableEvaluator.evaluate`):
+#: below it the per-point path is cheaper than setting up the arrays of the vectorised one.
+SMALL_BATCH = 4
 
 
 @dataclass
@@ -240,7 +243,11 @@ def _samples(gears, input_speeds, input_torques, oil_temperatures_c, valid, know
     ok &= np.isfinite(w) & np.isfinite(t) & np.isfinite(temp)
     # sample gears are numbers; named ranges (M1, L) of the file are not addressed by them (and
     # a mixed list would make np.isin compare strings and match nothing)
-    ok &= np.isin(gears, [g for g in known_gears if isinstance(g, int)])
+    numbered = [g for g in known_gears if isinstance(g, int)]
+    if gears.size <= SMALL_BATCH:  # np.isin costs tens of µs whatever the size
+        ok &= np.array([g in numbered for g in gears.tolist()], dtype=bool)
+    else:
+        ok &= np.isin(gears, numbered)
     return gears, w, t, temp, ok
 
 
@@ -262,6 +269,8 @@ class ExactEvaluator:
         self.loss_allocation, self.spin_loss_model = loss_allocation, spin_loss_model
         self.layout = ComponentLayout.of(transmission, spin=spin_loss_model is not None)
         self._trains: dict[int | str, GearTrain] = {}
+        #: the transmission's numbered gears, once (the property sorts them on every call)
+        self._numbered_gears = list(transmission.numbered_gears)
 
     def train(self, gear: int | str) -> GearTrain:
         """The cached :class:`GearTrain` of a gear."""
@@ -332,7 +341,7 @@ class ExactEvaluator:
         group one vectorised solve; points that do not converge keep their result with
         ``converged`` False."""
         gears, w, t, temp, ok = _samples(gears, input_speeds, input_torques, oil_temperatures_c,
-                                         valid, self.transmission.numbered_gears)
+                                         valid, self._numbered_gears)
         out = _empty(self.layout, self.loss_model.name, gears, w, t, temp)
         for g in np.unique(gears[ok]):
             idx = np.flatnonzero(ok & (gears == g))
@@ -463,6 +472,7 @@ class TableEvaluator:
         self._plans: dict[tuple[int, int], SpinPlan | None] = {}
         self._oil: dict[float, tuple[float, float]] = {}
         self._stacked: dict[tuple[int, int], tuple] = {}
+        self._numbered_gears = exact._numbered_gears
 
     def spin_plan(self, gear: int, case: int) -> SpinPlan | None:
         """The :class:`SpinPlan` of a gear and case (sign of the input torque, 0 for zero
@@ -518,13 +528,19 @@ class TableEvaluator:
         gear = int(gear)
         if gear not in self.transmission.gears:
             raise ValueError(f"unknown gear {gear}")
-        hit = (self.table.interpolate_point(gear, input_speed, input_torque, oil_temperature_c)
-               if self.table is not None else None)
         w, t = float(input_speed), float(input_torque)
+        point = self._table_point(gear, w, t, float(oil_temperature_c))
+        return point if point is not None else self.exact.evaluate_point(gear, w, t,
+                                                                          oil_temperature_c)
+
+    def _table_point(self, gear: int, w: float, t: float, c: float) -> PointLosses | None:
+        """:meth:`evaluate_point` from the table (floats; a known gear), None where the table
+        does not cover the point."""
+        hit = (self.table.interpolate_point(gear, w, t, c) if self.table is not None
+               else None)
         if hit is None:
-            return self.exact.evaluate_point(gear, w, t, oil_temperature_c)
+            return None
         load_dependent, inds = hit
-        c = float(oil_temperature_c)
         if self.exact.spin_loss_model is None:  # the load-dependent scope: no spin columns
             comps, slip = load_dependent, _NONE
         else:
@@ -560,11 +576,21 @@ class TableEvaluator:
     def evaluate(self, gears, input_speeds, input_torques, oil_temperatures_c,
                  valid=None) -> SampleLosses:
         gears, w, t, temp, ok = _samples(gears, input_speeds, input_torques, oil_temperatures_c,
-                                         valid, self.transmission.numbered_gears)
+                                         valid, self._numbered_gears)
         out = _empty(self.layout, self.loss_model.name, gears, w, t, temp)
-        for g in np.unique(gears[ok]):
+        by_point = np.zeros(gears.size, dtype=bool)  # answered by the one-point path
+        if gears.size <= SMALL_BATCH and self.table is not None:
+            # a live node's batch of one: the one-point path, no array set-up per component
+            for i in np.flatnonzero(ok):
+                point = self._table_point(int(gears[i]), float(w[i]), float(t[i]),
+                                          float(temp[i]))
+                if point is not None:
+                    self._fill_point(out, int(i), point)
+                    by_point[i] = True
+        todo = ok & ~by_point
+        for g in (np.unique(gears[todo]) if todo.any() else ()):
             g = int(g)
-            idx = np.flatnonzero(ok & (gears == g))
+            idx = np.flatnonzero(todo & (gears == g))
             covered = (self.table.covers(g, w[idx], t[idx], temp[idx]) if self.table is not None
                        else np.zeros(idx.size, dtype=bool))
             rest = idx[~covered]
@@ -576,6 +602,20 @@ class TableEvaluator:
             if here.size:
                 self._fill_table(out, g, here)
         return out
+
+    @staticmethod
+    def _fill_point(out: SampleLosses, i: int, p: PointLosses) -> None:
+        """Write a table point (:meth:`_table_point`) into row i of ``out``."""
+        assert out.element_slip is not None   # allocated with the samples
+        out.components[i], out.indicators[i] = p.components, p.indicators
+        out.output_speed[i], out.output_torque[i] = p.output_speed, p.output_torque
+        out.loaded[i], out.carrier_speed[i], out.planet_speed[i] = (p.loaded, p.carrier_speed,
+                                                                    p.planet_speed)
+        if p.element_slip is not None and p.element_slip.size:
+            out.element_slip[i] = p.element_slip
+        out.valid[i] = out.converged[i] = True
+        out.iterations[i], out.residual[i] = 0, 0.0
+        out.evaluator[i] = TABLE
 
     def _fill_table(self, out: SampleLosses, gear: int, idx: np.ndarray) -> None:
         w, t = out.input_speed[idx], out.input_torque[idx]
