@@ -627,7 +627,7 @@ class TableEvaluator:
         spin = np.zeros((idx.size, len(self.layout.spin_parts)))
         slip = np.full((idx.size, len(self.layout.open_elements)), np.nan)
         case = np.sign(t).astype(int)
-        in_range = self._spin_in_range(w)
+        in_range = np.asarray(self._spin_in_range(w), dtype=bool)
         rest = ~in_range
         for k in (1, -1, 0):
             sel = in_range & (case == k)

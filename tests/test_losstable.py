@@ -122,6 +122,23 @@ def test_single_point_path_equals_the_vectorised_one(random_comparison, table_mo
         np.testing.assert_allclose(one.components, tab.components[i], rtol=1e-6, atol=1e-12)
         assert one.output_torque == pytest.approx(tab.output_torque[i], rel=1e-6, abs=1e-9)
         np.testing.assert_array_equal(one.loaded, tab.loaded[i])
+    # a batch of one (the live node's call) goes the one-point way: the same fields as the
+    # vectorised batch; a small batch with an uncovered sample (10 °C oil) mixes both paths
+    fields = ("components", "indicators", "output_speed", "output_torque", "loaded",
+              "carrier_speed", "planet_speed", "element_slip", "valid", "converged",
+              "iterations", "residual", "evaluator", "input_torque")
+    for i in range(0, 2400, 211):
+        one = ev.evaluate([g[i]], [w[i]], [t[i]], [c[i]])
+        for f in fields:
+            np.testing.assert_allclose(getattr(one, f)[0], getattr(tab, f)[i], rtol=1e-6,
+                                       atol=1e-12, err_msg=f) if getattr(one, f).dtype.kind \
+                == "f" else np.testing.assert_array_equal(getattr(one, f)[0],
+                                                          getattr(tab, f)[i], err_msg=f)
+    mixed = ev.evaluate([g[0], 3, g[1]], [w[0], 2000 * RPM, w[1]], [t[0], 150.0, t[1]],
+                        [c[0], 10.0, c[1]])
+    assert mixed.evaluator.tolist() == ["table", "exact", "table"]
+    np.testing.assert_allclose(mixed.components[[0, 2]], tab.components[:2], rtol=1e-6,
+                               atol=1e-12)
     outside = ev.evaluate_point(3, 2000 * RPM, 150.0, 10.0)
     assert outside.evaluator == "exact" and outside.total_loss > 0
     ref = table_model.solve(3, 2000 * RPM, 150.0, oil_temperature_c=10.0)
