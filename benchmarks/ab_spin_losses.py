@@ -33,13 +33,25 @@ import os
 import statistics
 import subprocess
 import sys
+import time
 
 GEARS = list(range(1, 9))
 
 
-def child(table_path: str, repeat: int) -> dict:
+def child(table_path: str, repeat: int, cpu_clock: bool = False) -> dict:
     import numpy as np
     from time_solver import median_time   # the benchmarks' timer (this folder is on sys.path)
+
+    if cpu_clock:  # this thread's CPU time: on shared, oversubscribed cores the wall clock
+        def median_time(fn, repeat, warmup=2):   # also counts the waits for a core
+            for _ in range(warmup):
+                fn()
+            times = []
+            for _ in range(repeat):
+                t0 = time.thread_time()
+                fn()
+                times.append(time.thread_time() - t0)
+            return statistics.median(times)
 
     from gearloss_core.chain import TransmissionModel
     from gearloss_core.units import RPM
@@ -88,10 +100,11 @@ def child(table_path: str, repeat: int) -> dict:
     return out
 
 
-def run_child(checkout: str, table_path: str, repeat: int) -> dict:
+def run_child(checkout: str, table_path: str, repeat: int, cpu_clock: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=checkout, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child", "--table",
-                           table_path, "--repeat", str(repeat)], env=env, cwd=checkout,
+                           table_path, "--repeat", str(repeat)]
+                          + (["--cpu-clock"] if cpu_clock else []), env=env, cwd=checkout,
                           capture_output=True, text=True, check=True)
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -104,10 +117,13 @@ def main() -> None:
     ap.add_argument("--baseline-table", help="the baseline's table file (default --table)")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--repeat", type=int, default=200)
+    ap.add_argument("--cpu-clock", action="store_true",
+                    help="time with the thread's CPU time instead of the wall clock (for a "
+                         "machine whose cores are oversubscribed)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(child(args.table, args.repeat)))
+        print(json.dumps(child(args.table, args.repeat, args.cpu_clock)))
         return
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     sides = {"now": (here, args.table)} | ({"baseline": (
@@ -116,8 +132,9 @@ def main() -> None:
     for r in range(args.rounds):
         for name, (checkout, table) in (sides.items() if r % 2 == 0
                                         else reversed(sides.items())):
-            runs[name].append(run_child(checkout, table, args.repeat))
-    print(f"{args.rounds} rounds, alternating; load average {os.getloadavg()[0]:.1f}")
+            runs[name].append(run_child(checkout, table, args.repeat, args.cpu_clock))
+    print(f"{args.rounds} rounds, alternating; load average {os.getloadavg()[0]:.1f}; "
+          f"clock: {'thread CPU time' if args.cpu_clock else 'wall'}")
 
     def per_gear(name, key):  # median over rounds of each gear, then over gears
         by_gear = [statistics.median(run[key][i] for run in runs[name]) for i in range(8)]
