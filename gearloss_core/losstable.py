@@ -414,23 +414,27 @@ DRAG_REGIMES = ("full", "partial", "dry")
 @dataclass
 class ElementDragTable:
     """Drag of the open shift elements of one gear over (input speed, oil temperature), with
-    the regime boundaries of each element as axes of its own coordinate.
+    the regime boundaries of each element as node lines.
 
     Within a gear every member speed is proportional to the input speed ω_I, so an open
     element's drag torque τ_e depends on ω_I and the oil temperature only (not on the torque:
     :meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`). Its regime — gap full,
     partly wetted, dry (:func:`gearloss_core.drag.wetted_outer_radius`) — changes at two
-    boundary speeds ω_a(T) < ω_b(T) (the drag peak where centrifugal pumping starts to empty
+    boundary speeds ω_a(T) ≤ ω_b(T) (the drag peak where centrifugal pumping starts to empty
     the gap, and the onset of the dry gap); there τ_e has kinks that no fixed grid
-    interpolates. The boundaries are found at build time on the exact model (bisection to
-    round-off at each temperature node) and the nodes of each temperature row are placed per
-    regime, uniform in ln ω_I between the boundaries, so that no cell straddles a kink.
+    interpolates. The gap only gets drier with speed (K ∝ ω²) and with temperature (ν falls,
+    the film temperature rises with the inlet's), so each regime is one interval of ω_I. The
+    boundaries are found at build time on the exact model (bisection in ln ω_I to round-off at
+    each temperature node; :meth:`build` checks that every node lies in the regime of its
+    interval) and each temperature row has its nodes per regime, uniform in ω_I between the
+    boundaries, so that no cell straddles a kink.
 
-    A query (ω_I, T) interpolates the boundaries linearly in z = ln η0(T) between the two
-    temperature rows, picks the regime of ln ω_I between them, and interpolates
-    v = ln(τ_e/ω_I) bilinearly in (u, z), u the position within the regime
-    (0 … nodes − 1). τ_e/ω_I is constant in a dry gap (air shear ∝ Δω) and ∝ μ(T_f) in a full
-    one, so v is smooth and nearly linear in both coordinates inside each regime.
+    A query (ω_I, T) interpolates the boundaries in z = ln η0(T) (cubic through four rows,
+    :func:`_cubic_weights`), picks the regime of ω_I between them, and interpolates
+    v = τ_e/ω_I bilinearly in (u, z), u the position within the regime (0 … nodes − 1).
+    τ_e/ω_I is constant in a dry gap (air shear ∝ Δω), ∝ μ(T_f) in a full one and close to
+    linear in ω_I in a partly wetted one (also next to the dry gap, where ln τ_e is not), so
+    v is smooth inside each regime. Measured against the exact model: module docstring.
     """
 
     gear: int
@@ -534,7 +538,8 @@ class ElementDragTable:
         """Tabulate the open elements of ``gear`` with the exact spin-loss model of ``model``
         (a TransmissionModel in scope "total"), evaluated through the solver's own path
         (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`). None if the gear has no open
-        element with drag data."""
+        element with drag data, or if a node is not in the regime of its interval (then the
+        table evaluator leaves the gear's load-independent losses to the exact model)."""
         tr = model.transmission
         engaged = set(tr.gears[gear])
         names = tuple(n for n, el in tr.shift_elements.items()
@@ -597,9 +602,19 @@ class ElementDragTable:
             u = np.concatenate([edges[r][:, None] + (edges[r + 1] - edges[r])[:, None]
                                 * np.linspace(0.0, 1.0, c)[None, :]
                                 for r, c in enumerate(counts)], axis=1)  # (nz, nodes) ω_I
-            tau, _ = drag(u.ravel(), np.repeat(temps, u.shape[1]))[n]
+            tau, regime = drag(u.ravel(), np.repeat(temps, u.shape[1]))[n]
             zero[k] = bool(np.all(tau == 0.0))
             values[k] = tau.reshape(u.shape)
+            # every node strictly inside a regime's interval is in that regime (the boundary
+            # nodes are shared); else the regimes do not follow each other as assumed and the
+            # gear is left to the exact evaluation
+            inner = np.concatenate([np.r_[False, np.ones(c - 2, bool), False] for c in counts])
+            expected = np.repeat(np.arange(3), counts)
+            regime = regime.reshape(u.shape)
+            wide = np.concatenate([np.repeat((edges[r + 1] - edges[r] > 0)[:, None], c, axis=1)
+                                   for r, c in enumerate(counts)], axis=1)
+            if not zero[k] and np.any((regime != expected) & inner & wide):
+                return None
         return cls(gear, names, z, (w_min, w_max), speeds, values, counts, zero)
 
 
@@ -895,6 +910,11 @@ class LossTable:
             f"grading {g.grading:g}); {len(self.layout.components)} components, "
             f"{len(self.layout.indicators)} indicators",
         ]
+        if self.drag:
+            lines.append(f"open-element drag tabulated in {len(self.drag)} gears: "
+                         f"{g.drag_temperature_nodes} temperatures × {g.drag_full_nodes}/"
+                         f"{g.drag_partial_nodes}/{g.drag_dry_nodes} speeds (full/partly "
+                         f"wetted/dry gap)")
         for k in ("loss_model", "loss_allocation", "scope", "transmission", "built",
                   "build_seconds", "version"):
             if k in self.meta:

@@ -538,3 +538,59 @@ def test_element_drag_table_near_the_regime_boundaries(table_model):
     assert checked > 2000
     print(f"drag tabulation near the kinks: {checked} points, worst {worst_abs:.3f} W, "
           f"{worst_rel:.2%} above 1 W")
+
+
+def test_closed_form_spin_parts_on_both_sides_of_palmgrens_speed_limit(table_model):
+    """SpinPlan's Palmgren M0 (planet bearings of unloaded stages; at zero torque every stage)
+    equals the exact model's (SpinLossModel → bearing.palmgren_torques) on both branches of
+    Palmgren's law, ν n ≥ 2000 and below (M0 = 160e-7 f0 d_m³), including the step between."""
+    ev = table_model.evaluator
+    lay = ev.layout
+    lub = table_model.spin_loss_model.lubricant
+    cols = [i for i, (grp, _) in enumerate(lay.spin_parts) if grp != "elements"]
+    w = np.geomspace(1.0 * RPM, 7000.0 * RPM, 400)
+    for temp in (20.0, 120.0):
+        for gear in (1, 5, -1):
+            plan = ev.spin_plan(gear, 0)
+            assert plan is not None and plan.bearings
+            nu = float(lub.kinematic_viscosity(temp)) * 1e6
+            x = np.array([nu * c * w / RPM for _, c, _, _ in plan.bearings])
+            got, _ = plan.evaluate(w, np.full(w.size, nu),
+                                   np.full(w.size, math.log(float(lub.dynamic_viscosity(temp)))))
+            exact, _ = table_model.exact.spin_columns(gear, w, np.zeros(w.size),
+                                                      np.full(w.size, temp))
+            np.testing.assert_allclose(got[:, cols], exact[:, cols], rtol=1e-12, atol=0.0)
+            if temp == 120.0:
+                assert (x < 2000.0).any() and (x >= 2000.0).any()
+
+
+def test_drag_table_refuses_regimes_out_of_order(table_model):
+    """The drag tabulation assumes the gap gets drier with speed (full, partly wetted, dry);
+    a model whose regimes do not follow each other so (here: the wetted radius reported
+    alternately full and dry along the speed) gets no drag table for the gear (the table
+    evaluator then evaluates it exactly), instead of a table with kinks inside its cells."""
+    from types import SimpleNamespace
+
+    from gearloss_core.losstable import ElementDragTable
+
+    real = table_model.exact
+
+    class Alternating:
+        def __init__(self, train):
+            self.train = train
+
+        def spin_losses(self, *args, **kw):
+            spin = self.train.spin_losses(*args, **kw)
+            for name, part in spin.elements.items():
+                d = table_model.transmission.shift_elements[name].drag
+                flip = np.arange(part.wetted_radius.size) % 2 == 1
+                part.wetted_radius = np.where(flip, d.inner_radius, d.outer_radius)
+            return spin
+
+    fake = SimpleNamespace(transmission=table_model.transmission,
+                           spin_loss_model=table_model.spin_loss_model,
+                           loss_model=table_model.loss_model, unloaded_stage_bearing_loss=False,
+                           exact=SimpleNamespace(train=lambda g: Alternating(real.train(g))))
+    domain = table_model.evaluator.table.domain
+    assert ElementDragTable.build(table_model, 4, domain, TableGrid()) is not None
+    assert ElementDragTable.build(fake, 4, domain, TableGrid()) is None
