@@ -473,6 +473,9 @@ class TableEvaluator:
         self._oil: dict[float, tuple[float, float]] = {}
         self._stacked: dict[tuple[int, int], tuple] = {}
         self._numbered_gears = exact._numbered_gears
+        #: speeds the drag tabulation covers (besides 0), rad/s
+        self._drag_speed_range = ((table.domain.min_input_speed, table.domain.max_input_speed)
+                                  if table is not None else (math.inf, -math.inf))
 
     def spin_plan(self, gear: int, case: int) -> SpinPlan | None:
         """The :class:`SpinPlan` of a gear and case (sign of the input torque, 0 for zero
@@ -544,8 +547,12 @@ class TableEvaluator:
         if self.exact.spin_loss_model is None:  # the load-dependent scope: no spin columns
             comps, slip = load_dependent, _NONE
         else:
-            plan = (self.spin_plan(gear, (t > 0.0) - (t < 0.0)) if self._spin_in_range(w)
-                    else None)
+            lo, hi = self._drag_speed_range
+            plan = None
+            if w == 0.0 or lo <= w <= hi:
+                case = (t > 0.0) - (t < 0.0)
+                plan = self._plans[(gear, case)] if (gear, case) in self._plans else \
+                    self.spin_plan(gear, case)
             if plan is not None:
                 spin, slip = plan.point(w, *self._oil_state(c))
             else:
@@ -557,7 +564,7 @@ class TableEvaluator:
         ratio, loaded, unit_speeds = self._point_kinematics(gear, 1 if t >= 0 else -1)
         w_out = w / ratio
         # the energy balance P_out = P_in − Σ P_c (balanced_output, here on floats)
-        t_out = (w * t - math.fsum(comps.tolist())) / w_out if w_out != 0 else t * ratio
+        t_out = (w * t - sum(comps.tolist())) / w_out if w_out != 0 else t * ratio
         speeds = w * unit_speeds   # carrier and planet speeds of every stage
         return PointLosses(comps, inds, w_out, t_out,
                            loaded.copy() if w != 0 and t != 0 else np.zeros_like(loaded),

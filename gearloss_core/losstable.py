@@ -343,8 +343,9 @@ class ComponentLayout:
 #: (a floor: exp gives 1e-30 N·m, i.e. nothing).
 _LN_FLOOR = math.log(1e-30)
 #: ln τ of a component identically zero in a gear and sign, in the one-point layout
-#: (:attr:`GearTable.flat_nodes`): exp of it, weighted by any corner weights summing to 1, is 0.
-_LN_ZERO = -1e300
+#: (:attr:`GearTable.flat_nodes`, float32): exp of it, weighted by any corner weights summing
+#: to 1 (in float64), is 0.
+_LN_ZERO = -3e38
 
 
 @dataclass
@@ -373,13 +374,14 @@ class GearTable:
 
     @cached_property
     def flat_nodes(self) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-        """(ln τ and ln indicators of every node as rows (nx·ny·nz, C + I) float64, the row
-        offsets of the 8 corners of a cell from its lower corner, the row strides of the x
-        and y axes): the one-point path's layout."""
+        """(ln τ and ln indicators of every node as rows (nx·ny·nz, C + I), float32 as
+        stored (a copy of ~3.6 MB per table of the bundled transmission), the row offsets of
+        the 8 corners of a cell from its lower corner, the row strides of the x and y axes):
+        the one-point path's layout."""
         nx, ny, nz = self.ln_loss_torque.shape[:3]
         flat = np.concatenate([self.ln_loss_torque, self.ln_indicator], axis=-1).reshape(
-            nx * ny * nz, -1).astype(float)
-        # a component identically zero: ln τ = −1e300, so that exp of any convex combination
+            nx * ny * nz, -1)
+        # a component identically zero: ln τ = −3e38, so that exp of any convex combination
         # of the corners is exactly 0 (no mask per point; −inf would give 0 · −inf = NaN)
         flat[:, :self.zero.size][:, self.zero] = _LN_ZERO
         sx, sy = ny * nz, nz
