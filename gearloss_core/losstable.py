@@ -32,15 +32,29 @@ Scope and load-independent losses. A table is built in its model's scope and los
 allocation (both in the cache key): in scope "total" the drag torques of the open clutches and
 brakes, bearing no-load drag and seals enter the power flow and change the mesh loads, so the
 load-dependent components tabulated are those of the total-scope solve. The load-independent
-(spin) losses themselves are *not* tabulated: they depend on the input speed and the oil
-temperature only (not on the torque within a gear and torque sign), are a closed-form evaluation
-(:class:`gearloss_core.spinloss.SpinLossModel`, no iteration), and open-clutch drag has kinks
-that no fixed grid interpolates within the accuracy bounds — the peak where centrifugal pumping
-starts to empty the gap, and the flooded/dry transition where the drag falls from hundreds of W
-to the air shear within a few rpm or K (measured: a 3D table with them as components, default
-grid, was off by up to 13× the point's total loss in direct drive). The table evaluator
-(:class:`gearloss_core.evaluators.TableEvaluator`) evaluates them exactly, with the same code
-path as the solver (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`), and adds them.
+(spin) losses are *not* components of the 3D table: they depend on the input speed and the oil
+temperature only (not on the torque within a gear and torque sign), and open-clutch drag has
+kinks that no fixed grid interpolates within the accuracy bounds — the peak where centrifugal
+pumping starts to empty the gap, and the flooded/dry transition where the drag falls from
+hundreds of W to the air shear within a few rpm or K (measured: a 3D table with them as
+components, default grid, was off by up to 13× the point's total loss in direct drive).
+
+Evaluating them exactly per point (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`)
+cost about 0.5 ms, nearly all of it the open-clutch film-temperature solve (Newton and
+bisection, :meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`), 25× the
+interpolation. Since table format 2 the open elements' drag is therefore tabulated per gear
+over (ω_I, T_oil) in a coordinate aligned to the kinks (:class:`ElementDragTable`): the two
+regime boundary speeds of every open element (gap full → partly wetted, partly wetted → dry)
+are found on the exact model at each temperature node, the nodes of each regime lie between
+its boundaries, and a query interpolates the boundaries (cubic in ln η0) and then the drag
+within its regime, so no cell straddles a kink. Measured against the exact model at points
+concentrated within 0.01–1 % of the boundary speeds (tests/test_losstable.py,
+``test_element_drag_table_near_the_regime_boundaries``): ≤ 1 W and ≤ 1 % of the element's
+drag above 1 W. The other spin parts — Palmgren M0 of the planet bearings of unloaded stages
+and of support bearings, seals — are closed forms in ω_I and ν(T_oil); the table evaluator
+(:class:`gearloss_core.evaluators.TableEvaluator`) evaluates them exactly per point and adds
+both to the interpolated load-dependent components. A table without drag tabulation (the
+load-dependent scope) leaves the spin losses to the exact evaluation, as before.
 
 Exactness where it matters:
 
@@ -75,8 +89,9 @@ from .transmission_data import Transmission, gear_label, mesh_key
 
 from .units import RPM
 
-#: Format version of the stored tables (bumped when the file layout changes).
-TABLE_FORMAT = 1
+#: Format version of the stored tables (bumped when the file layout changes). 2: the open-element
+#: drag tabulation (:class:`ElementDragTable`) per gear.
+TABLE_FORMAT = 2
 
 
 @dataclass(frozen=True)
@@ -146,6 +161,13 @@ class TableGrid:
     torque_nodes: int = 20
     temperature_nodes: int = 13
     grading: float = 0.15
+    #: Open-element drag (:class:`ElementDragTable`): nodes uniform in ln η0 over the oil
+    #: temperature range, and per regime (gap full, partly wetted, dry) nodes uniform in ln ω_I
+    #: between its boundary speeds.
+    drag_temperature_nodes: int = 61
+    drag_full_nodes: int = 25
+    drag_partial_nodes: int = 65
+    drag_dry_nodes: int = 3
 
 
 #: Resolution from the convergence study (scripts/table_convergence.py).
@@ -320,6 +342,10 @@ class ComponentLayout:
 #: ln τ of a component that is exactly zero at a node where it is not zero elsewhere
 #: (a floor: exp gives 1e-30 N·m, i.e. nothing).
 _LN_FLOOR = math.log(1e-30)
+#: ln τ of a component identically zero in a gear and sign, in the one-point layout
+#: (:attr:`GearTable.flat_nodes`, float32): exp of it, weighted by any corner weights summing
+#: to 1 (in float64), is 0.
+_LN_ZERO = -3e38
 
 
 @dataclass
@@ -346,16 +372,261 @@ class GearTable:
             coords = self._coordinates = (self.x, 2.0 * np.log(self.y), self.z)
         return coords
 
+    @cached_property
+    def flat_nodes(self) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+        """(ln τ and ln indicators of every node as rows (nx·ny·nz, C + I), float32 as
+        stored (a copy of ~3.6 MB per table of the bundled transmission), the row offsets of
+        the 8 corners of a cell from its lower corner, the row strides of the x and y axes):
+        the one-point path's layout."""
+        nx, ny, nz = self.ln_loss_torque.shape[:3]
+        flat = np.concatenate([self.ln_loss_torque, self.ln_indicator], axis=-1).reshape(
+            nx * ny * nz, -1)
+        # a component identically zero: ln τ = −3e38, so that exp of any convex combination
+        # of the corners is exactly 0 (no mask per point; −inf would give 0 · −inf = NaN)
+        flat[:, :self.zero.size][:, self.zero] = _LN_ZERO
+        sx, sy = ny * nz, nz
+        offsets = np.array([0, 1, sy, sy + 1, sx, sx + 1, sx + sy, sx + sy + 1])
+        return flat, offsets, (sx, sy)
+
+    @cached_property
+    def node_lists(self) -> tuple[list[float], list[float], list[float]]:
+        """:attr:`coordinates` as Python lists (the one-point path bisects them)."""
+        x, y, z = (c.tolist() for c in self.coordinates)
+        return x, y, z
+
     def corner(self, axis: int, q: float) -> tuple[int, float]:
-        """Lower node index and fraction of one query coordinate on an axis (0 ln ω_I,
+        """Lower node index and fraction of one query coordinate on an axis (0 √ω_I,
         1 ln |T_I|, 2 ln η0; :attr:`coordinates`)."""
-        nodes = self.__dict__.get("_node_lists")
-        if nodes is None:
-            nodes = self._node_lists = tuple(c.tolist() for c in self.coordinates)
-        a = nodes[axis]
-        i = min(max(bisect.bisect_right(a, q) - 1, 0), len(a) - 2)
-        f = (q - a[i]) / (a[i + 1] - a[i])
-        return i, (0.0 if f < 0.0 else 1.0 if f > 1.0 else f)
+        return _corner(self.node_lists[axis], q)
+
+
+def _corner(nodes: list[float], q: float) -> tuple[int, float]:
+    """Lower node index and fraction (clamped to [0, 1]) of one query in sorted nodes."""
+    i = bisect.bisect_right(nodes, q) - 1
+    i = 0 if i < 0 else len(nodes) - 2 if i > len(nodes) - 2 else i
+    f = (q - nodes[i]) / (nodes[i + 1] - nodes[i])
+    return i, (0.0 if f < 0.0 else 1.0 if f > 1.0 else f)
+
+
+#: Regimes of an open wet clutch gap (:func:`gearloss_core.drag.wetted_outer_radius`), in the
+#: order they follow each other as the speed or the oil temperature rises.
+DRAG_REGIMES = ("full", "partial", "dry")
+
+
+@dataclass
+class ElementDragTable:
+    """Drag of the open shift elements of one gear over (input speed, oil temperature), with
+    the regime boundaries of each element as node lines.
+
+    Within a gear every member speed is proportional to the input speed ω_I, so an open
+    element's drag torque τ_e depends on ω_I and the oil temperature only (not on the torque:
+    :meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`). Its regime — gap full,
+    partly wetted, dry (:func:`gearloss_core.drag.wetted_outer_radius`) — changes at two
+    boundary speeds ω_a(T) ≤ ω_b(T) (the drag peak where centrifugal pumping starts to empty
+    the gap, and the onset of the dry gap); there τ_e has kinks that no fixed grid
+    interpolates. The gap only gets drier with speed (K ∝ ω²) and with temperature (ν falls,
+    the film temperature rises with the inlet's), so each regime is one interval of ω_I. The
+    boundaries are found at build time on the exact model (bisection in ln ω_I to round-off at
+    each temperature node; :meth:`build` checks that every node lies in the regime of its
+    interval) and each temperature row has its nodes per regime, uniform in ω_I between the
+    boundaries, so that no cell straddles a kink.
+
+    A query (ω_I, T) interpolates the boundaries in z = ln η0(T) (cubic through four rows,
+    :func:`_cubic_weights`), picks the regime of ω_I between them, and interpolates
+    v = τ_e/ω_I bilinearly in (u, z), u the position within the regime (0 … nodes − 1).
+    τ_e/ω_I is constant in a dry gap (air shear ∝ Δω), ∝ μ(T_f) in a full one and close to
+    linear in ω_I in a partly wetted one (also next to the dry gap, where ln τ_e is not), so
+    v is smooth inside each regime. Measured against the exact model: module docstring.
+    """
+
+    gear: int
+    elements: tuple[str, ...]  #: open elements (with drag data) of the gear, in layout order
+    z: np.ndarray  #: (nz,) ln η0 nodes (uniform)
+    speed_range: tuple[float, float]  #: ω_I of the domain's lowest and highest speed, rad/s
+    bounds: np.ndarray  #: (m, nz, 2) ω_a, ω_b (rad/s) per element and temperature node
+    values: np.ndarray  #: (m, nz, nf + np + nd) τ_e/ω_I, N·m·s, per regime's nodes
+    regime_nodes: tuple[int, int, int]  #: nodes per regime (full, partial, dry)
+    zero: np.ndarray  #: (m,) bool: the element never slips in this gear (no drag)
+
+    @cached_property
+    def _scalar_layout(self):
+        """The nodes as Python floats and lists for the one-point path (indexing a list is
+        cheaper than indexing an array for a scalar): (z0, rows per unit z, nz, the speed
+        range, the regime node counts, per element None (no drag) or (ω_a per row, ω_b per
+        row, values per row))."""
+        z0 = float(self.z[0])
+        per = [None if zero else (b[:, 0].tolist(), b[:, 1].tolist(), v.tolist())
+               for b, v, zero in zip(self.bounds, self.values, self.zero.tolist())]
+        return (z0, (self.z.size - 1) / (float(self.z[-1]) - z0), self.z.size,
+                self.speed_range, self.regime_nodes, per)
+
+    def point(self, speed: float, z: float) -> list[float]:
+        """τ_e/ω_I (N·m per rad/s) of every element at one point (floats, no arrays)."""
+        z0, rows_per_z, nz, (lo_w, hi_w), (nf, np_, nd), per = self._scalar_layout
+        q = (z - z0) * rows_per_z
+        j = int(q) if q > 0.0 else 0
+        if j > nz - 2:
+            j = nz - 2
+        f = q - j
+        f = 0.0 if f < 0.0 else 1.0 if f > 1.0 else f
+        j0 = j - 1 if j > 0 else 0
+        if j0 > nz - 4:
+            j0 = nz - 4
+        c0, c1, c2, c3 = _cubic_weights(q - j0)
+        out = []
+        for element in per:
+            if element is None:
+                out.append(0.0)
+                continue
+            a, b, values = element
+            ba = c0 * a[j0] + c1 * a[j0 + 1] + c2 * a[j0 + 2] + c3 * a[j0 + 3]
+            bb = c0 * b[j0] + c1 * b[j0 + 1] + c2 * b[j0 + 2] + c3 * b[j0 + 3]
+            if bb < ba:
+                bb = ba
+            if speed < ba:
+                lo, hi, n, off = lo_w, ba, nf, 0
+            elif speed < bb:
+                lo, hi, n, off = ba, bb, np_, nf
+            else:
+                lo, hi, n, off = bb, hi_w, nd, nf + np_
+            u = (speed - lo) / (hi - lo) * (n - 1) if hi > lo else 0.0
+            i = int(u) if u > 0.0 else 0
+            if i > n - 2:
+                i = n - 2
+            g = u - i
+            g = 0.0 if g < 0.0 else 1.0 if g > 1.0 else g
+            r0, r1 = values[j], values[j + 1]
+            i += off
+            lower = r0[i] + g * (r0[i + 1] - r0[i])
+            out.append(lower + f * (r1[i] + g * (r1[i + 1] - r1[i]) - lower))
+        return out
+
+    def evaluate(self, speed: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """τ_e/ω_I (n, m) at n points (arrays (n,)): :meth:`point` vectorised."""
+        z0, rows_per_z, nz = self._scalar_layout[:3]
+        q = (z - z0) * rows_per_z
+        j = np.clip(q.astype(int), 0, nz - 2)
+        f = np.clip(q - j, 0.0, 1.0)
+        lo_w, hi_w = self.speed_range
+        nf, np_, nd = self.regime_nodes
+        j0 = np.clip(j - 1, 0, nz - 4)
+        weights = _cubic_weights(q - j0)
+        out = np.zeros((speed.size, len(self.elements)))
+        for k in range(len(self.elements)):
+            if self.zero[k]:
+                continue
+            b = self.bounds[k]
+            ba, bb = (sum(c * b[j0 + d, e] for d, c in enumerate(weights)) for e in (0, 1))
+            bb = np.maximum(bb, ba)
+            regime = (speed >= ba).astype(int) + (speed >= bb)
+            lo = np.choose(regime, [np.full_like(ba, lo_w), ba, bb])
+            hi = np.choose(regime, [ba, bb, np.full_like(bb, hi_w)])
+            n = np.array([nf, np_, nd])[regime]
+            width = hi - lo
+            with np.errstate(divide="ignore", invalid="ignore"):
+                u = np.where(width > 0, (speed - lo) / np.where(width > 0, width, 1.0)
+                             * (n - 1), 0.0)
+            i = np.clip(u.astype(int), 0, n - 2)
+            g = np.clip(u - i, 0.0, 1.0)
+            i = i + np.array([0, nf, nf + np_])[regime]
+            v = self.values[k]
+            lower = v[j, i] + g * (v[j, i + 1] - v[j, i])
+            upper = v[j + 1, i] + g * (v[j + 1, i + 1] - v[j + 1, i])
+            out[:, k] = lower + f * (upper - lower)
+        return out
+
+    @classmethod
+    def build(cls, model, gear: int, domain: "TableDomain", grid: "TableGrid"):
+        """Tabulate the open elements of ``gear`` with the exact spin-loss model of ``model``
+        (a TransmissionModel in scope "total"), evaluated through the solver's own path
+        (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`). None if the gear has no open
+        element with drag data, or if a node is not in the regime of its interval (then the
+        table evaluator leaves the gear's load-independent losses to the exact model)."""
+        tr = model.transmission
+        engaged = set(tr.gears[gear])
+        names = tuple(n for n, el in tr.shift_elements.items()
+                      if el.drag is not None and n not in engaged)
+        if not names:
+            return None
+        lub = model.spin_loss_model.lubricant
+        train = model.exact.train(gear)
+
+        def drag(w, temp):
+            """{element: (τ/ω_I, regime index)} at points (ω_I, T) (arrays)."""
+            spin = train.spin_losses(model.spin_loss_model, w, 0.0, temp, model.loss_model,
+                                     model.unloaded_stage_bearing_loss)
+            out = {}
+            for n in names:
+                part, d = spin.elements[n], tr.shift_elements[n].drag
+                r_e = part.wetted_radius
+                regime = np.where(r_e >= d.outer_radius, 0, np.where(r_e <= d.inner_radius, 2, 1))
+                out[n] = (part.torque / w, regime)
+            return out
+
+        z_lo = math.log(float(lub.dynamic_viscosity(domain.max_oil_temperature_c)))
+        z_hi = math.log(float(lub.dynamic_viscosity(domain.min_oil_temperature_c)))
+        z = np.linspace(z_lo, z_hi, grid.drag_temperature_nodes)
+        temps = _temperature_of_ln_viscosity(lub, z, domain)
+        lo_w, hi_w = math.log(domain.min_input_speed), math.log(domain.max_input_speed)
+        m, nz = len(names), z.size
+        bounds = np.empty((m, nz, 2))
+        for b, regime in enumerate((1, 2)):
+            # the lowest speed at which the element is in `regime` or beyond (bisection in ln ω)
+            lo = np.full((m, nz), lo_w)
+            hi = np.full((m, nz), hi_w)
+            below_lo = np.stack([drag(np.exp(lo[k]), temps)[n][1] < regime
+                                 for k, n in enumerate(names)])
+            above_hi = np.stack([drag(np.exp(hi[k]), temps)[n][1] >= regime
+                                 for k, n in enumerate(names)])
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                for k, n in enumerate(names):
+                    reached = drag(np.exp(mid[k]), temps)[n][1] >= regime
+                    hi[k] = np.where(reached, mid[k], hi[k])
+                    lo[k] = np.where(reached, lo[k], mid[k])
+                if np.all(hi - lo <= 4e-16 * np.abs(hi)):
+                    break
+            edge = np.where(~below_lo, lo_w, np.where(~above_hi, hi_w, hi))
+            bounds[:, :, b] = edge
+        bounds[:, :, 1] = np.maximum(bounds[:, :, 1], bounds[:, :, 0])
+        # the bounds were found to round-off in ln ω; the axes are linear in ω (heating grows
+        # with ω², so ω spaces the nodes of a full gap better than ln ω)
+        w_min, w_max = domain.min_input_speed, domain.max_input_speed
+        speeds = np.clip(np.exp(bounds), w_min, w_max)
+        counts = (grid.drag_full_nodes, grid.drag_partial_nodes, grid.drag_dry_nodes)
+        if min(counts) < 2 or nz < 4:
+            raise ValueError("TableGrid: the drag tabulation needs at least 2 nodes per regime "
+                             "and 4 temperature nodes")
+        values = np.empty((m, nz, sum(counts)))
+        zero = np.zeros(m, dtype=bool)
+        for k, n in enumerate(names):
+            edges = [np.full(nz, w_min), speeds[k, :, 0], speeds[k, :, 1], np.full(nz, w_max)]
+            u = np.concatenate([edges[r][:, None] + (edges[r + 1] - edges[r])[:, None]
+                                * np.linspace(0.0, 1.0, c)[None, :]
+                                for r, c in enumerate(counts)], axis=1)  # (nz, nodes) ω_I
+            tau, regime = drag(u.ravel(), np.repeat(temps, u.shape[1]))[n]
+            zero[k] = bool(np.all(tau == 0.0))
+            values[k] = tau.reshape(u.shape)
+            # every node strictly inside a regime's interval is in that regime (the boundary
+            # nodes are shared); else the regimes do not follow each other as assumed and the
+            # gear is left to the exact evaluation
+            inner = np.concatenate([np.r_[False, np.ones(c - 2, bool), False] for c in counts])
+            expected = np.repeat(np.arange(3), counts)
+            regime = regime.reshape(u.shape)
+            wide = np.concatenate([np.repeat((edges[r + 1] - edges[r] > 0)[:, None], c, axis=1)
+                                   for r, c in enumerate(counts)], axis=1)
+            if not zero[k] and np.any((regime != expected) & inner & wide):
+                return None
+        return cls(gear, names, z, (w_min, w_max), speeds, values, counts, zero)
+
+
+def _cubic_weights(t):
+    """Lagrange weights of the nodes 0, 1, 2, 3 at position t (float or array): the cubic
+    through four uniformly spaced nodes (the regime boundaries of :class:`ElementDragTable`
+    are smooth in ln η0; linear interpolation misplaced them by up to 0.2 rpm at 41 nodes,
+    the cubic by < 1e-3 rpm)."""
+    t1, t2, t3 = t - 1.0, t - 2.0, t - 3.0
+    return (-t1 * t2 * t3 / 6.0, t * t2 * t3 / 2.0, -t * t1 * t3 / 2.0, t * t1 * t2 / 6.0)
 
 
 def _corners(nodes: np.ndarray, q: np.ndarray):
@@ -385,11 +656,14 @@ class LossTable:
 
     def __init__(self, layout: ComponentLayout, domain: TableDomain, grid: TableGrid,
                  lubricant: Lubricant, tables: dict[tuple[int, int], GearTable],
-                 meta: dict | None = None):
+                 meta: dict | None = None, drag: dict[int, ElementDragTable] | None = None):
         self.layout, self.domain, self.grid = layout, domain, grid
         self.lubricant = lubricant
         self.tables = tables
         self.meta = dict(meta or {})
+        #: open-element drag per gear (scope "total"; empty in the load-dependent scope or for a
+        #: gear without open elements with drag data)
+        self.drag: dict[int, ElementDragTable] = dict(drag or {})
 
     # ------------------------------------------------------------------ evaluation
     def ln_viscosity(self, oil_temperature_c) -> np.ndarray:
@@ -463,18 +737,19 @@ class LossTable:
         if not (d.min_input_speed <= w <= d.max_input_speed
                 and d.min_input_torque <= abs(t) <= limit):
             return None
-        ix, fx = tab.corner(0, math.sqrt(w))
-        iy, fy = tab.corner(1, math.log(abs(t)))
-        iz, fz = tab.corner(2, self._ln_viscosity_of(c))
+        ix, fx = _corner(tab.node_lists[0], math.sqrt(w))
+        iy, fy = _corner(tab.node_lists[1], math.log(abs(t)))
+        iz, fz = _corner(tab.node_lists[2], self._ln_viscosity_of(c))
         gx, gy, gz = 1.0 - fx, 1.0 - fy, 1.0 - fz
         weights = np.array([gx * gy * gz, gx * gy * fz, gx * fy * gz, gx * fy * fz,
-                            fx * gy * gz, fx * gy * fz, fx * fy * gz, fx * fy * fz]
-                           ).reshape(2, 2, 2)
-        sub = (slice(ix, ix + 2), slice(iy, iy + 2), slice(iz, iz + 2))
-        comps = np.exp(np.einsum("ijk,ijkc->c", weights, tab.ln_loss_torque[sub])) * w
-        comps[tab.zero] = 0.0
-        inds = np.exp(np.einsum("ijk,ijkc->c", weights, tab.ln_indicator[sub]))
-        return comps, inds
+                            fx * gy * gz, fx * gy * fz, fx * fy * gz, fx * fy * fz])
+        flat, offsets, strides = tab.flat_nodes
+        # one gather of the 8 corner rows and one dot product (components and indicators);
+        # the identically zero components come out as exactly 0 (flat_nodes)
+        v = np.exp(weights @ flat.take(offsets + (ix * strides[0] + iy * strides[1] + iz),
+                                       axis=0))
+        n_c = tab.zero.size
+        return v[:n_c] * w, v[n_c:]
 
     def _ln_viscosity_of(self, oil_temperature_c: float) -> float:
         """ln η0 at one temperature, memoised per distinct value (an oil temperature changes
@@ -538,7 +813,13 @@ class LossTable:
                         progress(done, len(jobs))
         finally:
             _BUILD_MODEL = None
-        return cls(layout, domain, grid, lub, tables, meta)
+        drag = {}
+        if getattr(model, "spin_loss_model", None) is not None:  # scope "total"
+            for gear in sorted(model.transmission.gears if gears is None else gears):
+                tab = ElementDragTable.build(model, gear, domain, grid)
+                if tab is not None:
+                    drag[gear] = tab
+        return cls(layout, domain, grid, lub, tables, meta, drag)
 
     # ------------------------------------------------------------------ storage
     def save(self, path) -> None:
@@ -553,10 +834,15 @@ class LossTable:
             arrays[f"ind_{key}"] = tab.ln_indicator
             arrays[f"zero_{key}"] = tab.zero
             arrays[f"nc_{key}"] = np.array(tab.nonconverged)
+        for g, d in self.drag.items():
+            arrays[f"dragz_{g}"], arrays[f"dragb_{g}"] = d.z, d.bounds
+            arrays[f"dragv_{g}"], arrays[f"dragzero_{g}"] = d.values, d.zero
         header = {"format": TABLE_FORMAT, "layout": asdict(self.layout),
                   "domain": asdict(self.domain), "grid": asdict(self.grid),
                   "lubricant": asdict(self.lubricant), "meta": self.meta,
-                  "tables": [[g, s] for g, s in self.tables]}
+                  "tables": [[g, s] for g, s in self.tables],
+                  "drag": [[g, list(d.elements), list(d.speed_range), list(d.regime_nodes)]
+                           for g, d in self.drag.items()]}
         arrays["header"] = np.array(json.dumps(header))
         directory = os.path.dirname(path) or "."
         os.makedirs(directory, exist_ok=True)
@@ -590,6 +876,12 @@ class LossTable:
                     tables[(g, s)] = GearTable(g, s, f[f"x_{key}"], f[f"y_{key}"],
                                                f[f"z_{key}"], f[f"loss_{key}"], f[f"ind_{key}"],
                                                f[f"zero_{key}"], int(f[f"nc_{key}"]))
+                drag = {g: ElementDragTable(g, tuple(names), f[f"dragz_{g}"],
+                                            (float(speeds[0]), float(speeds[1])),
+                                            f[f"dragb_{g}"], f[f"dragv_{g}"],
+                                            cast(tuple[int, int, int], tuple(counts)),
+                                            f[f"dragzero_{g}"])
+                        for g, names, speeds, counts in header["drag"]}
         except (OSError, KeyError, json.JSONDecodeError, ValueError) as exc:
             if isinstance(exc, ValueError) and "format" in str(exc):
                 raise
@@ -598,7 +890,7 @@ class LossTable:
         layout = ComponentLayout(tuple(lay["stages"]), tuple(tuple(k) for k in lay["mesh_kinds"]),
                                  tuple(lay["components"]), tuple(lay["indicators"]))
         return cls(layout, TableDomain(**header["domain"]), TableGrid(**header["grid"]),
-                   Lubricant(**header["lubricant"]), tables, header.get("meta"))
+                   Lubricant(**header["lubricant"]), tables, header.get("meta"), drag)
 
     def describe(self) -> str:
         """A few lines for ``gearloss table info``."""
@@ -620,6 +912,11 @@ class LossTable:
             f"grading {g.grading:g}); {len(self.layout.components)} components, "
             f"{len(self.layout.indicators)} indicators",
         ]
+        if self.drag:
+            lines.append(f"open-element drag tabulated in {len(self.drag)} gears: "
+                         f"{g.drag_temperature_nodes} temperatures × {g.drag_full_nodes}/"
+                         f"{g.drag_partial_nodes}/{g.drag_dry_nodes} speeds (full/partly "
+                         f"wetted/dry gap)")
         for k in ("loss_model", "loss_allocation", "scope", "transmission", "built",
                   "build_seconds", "version"):
             if k in self.meta:
