@@ -391,7 +391,7 @@ class SpinPlan:
         self.bearings: list[tuple[int, float, float, float]] = []
         self.seals: list[tuple[int, float, float]] = []  #: (column, |c|, τ_s)
         names = drag.elements if drag is not None else ()
-        stages = {key: st for st, _, key in model._gear_parts(tr, train.engaged)[1]}
+        stages = {key: st for st, _, key in model.gear_parts(tr, train.engaged)[1]}
         support = {b.name: b for b in tr.support_bearings}
         for k, (group, name) in enumerate(layout.spin_parts):
             part = getattr(ref, group).get(name)

@@ -182,7 +182,7 @@ class SpinLossModel:
                                         for a in self._DRAG_FIELDS})
         return hit[1]
 
-    def _gear_parts(self, transmission, engaged) -> tuple[list, list]:
+    def gear_parts(self, transmission, engaged) -> tuple[list, list]:
         """(open elements with drag data [(name, element)], planet bearings
         [(stage, planet member, part name)]) of a gear, cached per transmission and engaged
         set (keyed by identity, as :meth:`_drag_geometry`)."""
@@ -398,7 +398,7 @@ class SpinLossModel:
             w1 = member_speeds[members[1]] if len(members) > 1 else zero
             return w0, w1
 
-        open_elements, bearings = self._gear_parts(transmission, engaged)
+        open_elements, bearings = self.gear_parts(transmission, engaged)
         if open_elements:  # all open elements as one array: one film-temperature solve
             pairs = [speeds(el.members) for _, el in open_elements]
             w0s = _rows([p[0] for p in pairs], n)
