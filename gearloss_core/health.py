@@ -148,34 +148,74 @@ class HealthDetector:
         sig = residual_sigma(p, w_in, t_in, w_out, t_out, pm)
         slow = (np.abs(w_in) < p.min_speed) | (np.abs(w_out) < p.min_speed)
         res = np.where(slow, np.nan, res)
-        n = t.size
-        out = {k: np.full(n, np.nan) for k in ("rel", "hi", "lo", "since")}
-        level = np.zeros(n, np.uint8)
-        for i in range(n):
-            ok = math.isfinite(res[i]) and math.isfinite(sig[i]) and sig[i] > 0
-            if ok:
-                z = res[i] / sig[i]
-                self.s_high = max(0.0, self.s_high + z - p.allowance)
-                self.s_low = max(0.0, self.s_low - z - p.allowance)
-                dt = 0.0 if self._last_t is None else max(t[i] - self._last_t, 0.0)
-                self._last_t = float(t[i])
-                decay = math.exp(-dt / p.smoothing_time_s)
-                self.ewma_residual = decay * self.ewma_residual + (1 - decay) * res[i] \
-                    if self._weight else float(res[i])
-                self.ewma_model = decay * self.ewma_model + (1 - decay) * abs(pm[i]) \
-                    if self._weight else abs(float(pm[i]))
-                self._weight = 1.0
-                self.relative_residual = (self.ewma_residual / self.ewma_model
-                                          if self.ewma_model > 0 else math.nan)
-                self.last_residual = float(res[i])
-                s = max(self.s_high, self.s_low)
-                new = ERROR if s >= p.error_threshold else WARN if s >= p.warn_threshold else OK
-                if new != self.level or self.since_s is None:
-                    self.level, self.since_s = new, float(t[i])
-            level[i] = self.level
-            out["rel"][i] = self.relative_residual
-            out["hi"][i], out["lo"][i] = self.s_high, self.s_low
-            out["since"][i] = np.nan if self.since_s is None else self.since_s
+        # Only the usable samples change the state; one that is not reports the state of the
+        # last usable one. The two recursions (CUSUM, EWMA) run over the usable samples on
+        # Python floats — the same IEEE operations in the same order as one sample at a time
+        # (math.exp, Python max), so a series gives the bits the node computes sample by
+        # sample; everything without a recursion (z, dt, the level and its start) is numpy.
+        use = np.isfinite(res) & np.isfinite(sig) & (sig > 0)
+        idx = np.flatnonzero(use)
+        m = idx.size
+        tu = t[idx]
+        # the state before this call: what samples before the first usable one report
+        start = (self.relative_residual, self.s_high, self.s_low,
+                 math.nan if self.since_s is None else self.since_s, self.level)
+        if m:
+            prev = np.empty(m)
+            prev[1:] = tu[:-1]
+            prev[0] = tu[0] if self._last_t is None else self._last_t
+            neg_dt = -np.maximum(tu - prev, 0.0)
+            k = p.allowance
+            hi, lo, er, em = [], [], [], []
+            s_high, s_low = self.s_high, self.s_low
+            ewma_r, ewma_m, weight = self.ewma_residual, self.ewma_model, self._weight
+            for z, d, r, a_pm in zip((res[idx] / sig[idx]).tolist(),
+                                  map(math.exp, (neg_dt / p.smoothing_time_s).tolist()),
+                                  res[idx].tolist(), np.abs(pm[idx]).tolist()):
+                s_high = s_high + z - k      # max(0, .) of the notes, as Python's max(0.0, .)
+                s_high = s_high if s_high > 0.0 else 0.0
+                s_low = s_low - z - k
+                s_low = s_low if s_low > 0.0 else 0.0
+                if weight:
+                    ewma_r = d * ewma_r + (1 - d) * r
+                    ewma_m = d * ewma_m + (1 - d) * a_pm
+                else:
+                    ewma_r, ewma_m, weight = r, a_pm, 1.0
+                hi.append(s_high)
+                lo.append(s_low)
+                er.append(ewma_r)
+                em.append(ewma_m)
+            hi_a, lo_a, em_a = np.array(hi), np.array(lo), np.array(em)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                rel_a = np.where(em_a > 0, np.array(er) / em_a, np.nan)
+            s = np.maximum(hi_a, lo_a)
+            lev_a = np.where(s >= p.error_threshold, ERROR,
+                             np.where(s >= p.warn_threshold, WARN, OK)).astype(np.uint8)
+            before = np.empty(m, np.uint8)
+            before[0], before[1:] = self.level, lev_a[:-1]
+            change = lev_a != before
+            if self.since_s is None:
+                change[0] = True
+            last_change = np.maximum.accumulate(np.where(change, np.arange(m), -1))
+            since_a = np.where(last_change >= 0, tu[np.maximum(last_change, 0)], start[3])
+            self.s_high, self.s_low = s_high, s_low
+            self.ewma_residual, self.ewma_model, self._weight = ewma_r, ewma_m, weight
+            self._last_t = float(tu[-1])
+            self.relative_residual = float(rel_a[-1])
+            self.last_residual = float(res[idx[-1]])
+            self.level = int(lev_a[-1])
+            self.since_s = float(since_a[-1]) if last_change[-1] >= 0 else self.since_s
+        else:
+            hi_a = lo_a = rel_a = since_a = np.empty(0)
+            lev_a = np.empty(0, np.uint8)
+        row = np.cumsum(use)   # 0: the start state, j: the state after the j-th usable sample
+
+        def held(before, after, dtype=float):
+            return np.concatenate([np.array([before], dtype=dtype), after.astype(dtype)])[row]
+
+        out = {"rel": held(start[0], rel_a), "hi": held(start[1], hi_a),
+               "lo": held(start[2], lo_a), "since": held(start[3], since_a)}
+        level = held(start[4], lev_a, np.uint8)
         return HealthSeries(meas, res, sig, out["rel"], out["hi"], out["lo"], level,
                             out["since"])
 
