@@ -13,10 +13,15 @@ vectorised evaluation per block of ``--chunk`` points), and writes into DIR:
   fields built by :mod:`gearloss_ros.loss_message` (the same mapping as the live node), the
   ``evaluator`` field naming what produced them; serialized in bulk
   (:mod:`gearloss_ros.cdr_columns`);
-* ``losses.csv``  the time series, with an ``evaluator`` column (unless --no-csv);
 * ``summary.json`` energies, times, samples per evaluator (``evaluator_counts``) and the time
   breakdown (``timings_s``, printed with --timings);
-* ``cycle.png``   speed, torque, gear, oil temperature and losses over time (unless --no-plot).
+* ``cycle.png``   speed, torque, gear, oil temperature and losses over time (unless --no-plot);
+* ``losses.csv``  the time series as text, with an ``evaluator`` column — only with ``--csv``:
+  the bag holds the same values, and for a long cycle the CSV is the costliest output (the
+  1800 s WLTC: 78 MB, about as long as everything else together).
+
+cycle.png and losses.csv are written by a forked worker process (:class:`OutputWorker`) while
+this one serializes and writes the bag; an error there fails the run like any other.
 
 Validity — the node's rules, with the same parameters and defaults
 (:mod:`gearloss_core.validity`): the same checks in the same order, the same status codes and
@@ -73,7 +78,7 @@ import numpy as np
 from gearloss_core import health
 from gearloss_core.chain import EVALUATORS
 from gearloss_core.evaluators import EXACT, TABLE, SampleLosses
-from gearloss_core.extras import require
+from gearloss_core.extras import MissingExtraError, missing_extra_message
 from gearloss_core.outputs import atomic_output_dir, check_output_dir
 from gearloss_core.transmission import TransmissionError, gear_label
 from gearloss_core.validity import (RPM, OperatingLimits, Status, Timeouts, check_samples,
@@ -130,6 +135,103 @@ class Progress:
         if self.enabled:
             sys.stderr.write("\n")
             sys.stderr.flush()
+
+
+# ------------------------------------------------------------------------------ outputs
+def require_installed(module: str, needed_for: str) -> None:
+    """Raise :class:`~gearloss_core.extras.MissingExtraError` (naming the extra) if ``module``
+    is not installed — without importing it here (the output worker imports matplotlib)."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        raise MissingExtraError(missing_extra_message(ModuleNotFoundError(name=module),
+                                                      needed_for), name=module)
+
+
+class OutputWorker:
+    """Output files written by a forked child process while this one writes the bag.
+
+    ``jobs``: (name, function) pairs, run in order; each writes its file into the staging
+    directory of :func:`~gearloss_core.outputs.atomic_output_dir`. The child is a fork (it
+    has the arrays without copying or pickling them) started by :meth:`__init__`;
+    :meth:`result` waits for it and returns the seconds each job took, or raises the child's
+    exception (a child that died without one: RuntimeError with its exit code), so a failed
+    plot or CSV fails the run and the staging directory is removed as for any error.
+    :meth:`cancel` (always called, ``finally``) stops a child that is still running when this
+    process fails, before the staging directory is removed.
+
+    The jobs run in this process, in :meth:`result`, when ``parallel`` is False, when the
+    ``fork`` start method does not exist (Windows), in a daemonic process (a Dask worker of a
+    fleet run: it may not have children) or when other threads run (forking them is unsafe).
+    """
+
+    def __init__(self, jobs: list, parallel: bool = True):
+        import multiprocessing as mp
+        import threading
+
+        self.jobs = list(jobs)
+        self.proc = None
+        self._conn = None
+        #: the jobs run in a child process (else in this one, in :meth:`result`)
+        self.forked = False
+        if not (self.jobs and parallel and "fork" in mp.get_all_start_methods()
+                and not mp.current_process().daemon and threading.active_count() == 1):
+            return
+        ctx = mp.get_context("fork")
+        self._conn, child_end = ctx.Pipe(duplex=False)
+        sys.stdout.flush()   # the child flushes its copies of the buffers when it ends
+        sys.stderr.flush()
+        self.proc = ctx.Process(target=self._child, args=(child_end,), daemon=True,
+                                name="gearloss-outputs")
+        self.proc.start()
+        child_end.close()
+        self.forked = True
+
+    def _run(self) -> dict[str, float]:
+        times = {}
+        for name, job in self.jobs:
+            t = time.perf_counter()
+            job()
+            times[name] = time.perf_counter() - t
+        return times
+
+    def _child(self, conn) -> None:
+        try:
+            message: tuple = ("ok", self._run())
+        except BaseException as exc:  # noqa: BLE001  every failure goes to the parent
+            message = ("error", exc)
+        try:
+            conn.send(message)
+        except Exception:  # noqa: BLE001  an exception that cannot be pickled: its text
+            exc = message[1]
+            conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+        conn.close()
+
+    def result(self) -> dict[str, float]:
+        """Seconds per job; raises the exception of a job that failed."""
+        if self.proc is None:
+            return self._run()
+        names = ", ".join(n for n, _ in self.jobs)
+        try:
+            kind, payload = self._conn.recv()
+        except EOFError:   # the child ended without a word (killed, out of memory)
+            kind, payload = "died", None
+        self.proc.join()
+        self._conn.close()
+        code, self.proc = self.proc.exitcode, None
+        if kind == "error":
+            raise payload
+        if kind != "ok" or code != 0:
+            raise RuntimeError(f"the output worker ({names}) ended with exit code {code}")
+        return payload
+
+    def cancel(self) -> None:
+        """Stop a child that is still running (this process failed first)."""
+        if self.proc is not None:
+            self.proc.terminate()
+            self.proc.join()
+            self._conn.close()
+            self.proc = None
 
 
 # ------------------------------------------------------------------------------ samples
@@ -391,7 +493,10 @@ def energy(power: np.ndarray, dt: np.ndarray, counted: np.ndarray) -> float:
 
 # ------------------------------------------------------------------------------ main work
 #: keys of the timing breakdown (summary.json "timings_s", printed with --timings), s
-TIMING_KEYS = ("read", "solve", "health", "serialize", "write", "csv", "plot", "other", "total")
+TIMING_KEYS = ("read", "solve", "health", "serialize", "write", "csv", "plot", "other", "wait",
+               "total")
+#: steps of the breakdown that :class:`OutputWorker` may run in a worker process
+WORKER_STEPS = ("csv", "plot")
 
 
 def analyze(bag, out, *, model, joint_name="input_shaft", sync="stamp", start_s=None,
@@ -402,14 +507,16 @@ def analyze(bag, out, *, model, joint_name="input_shaft", sync="stamp", start_s=
             health_params: health.HealthParams | None = None,
             topics: dict | None = None, types: dict | None = None,
             torque_timeout_s: float = 0.1, evaluator: str | None = None,
-            write_csv: bool = True) -> dict:
-    """Run the analysis; write DIR/losses/, losses.csv, summary.json (and cycle.png) atomically
+            write_csv: bool = False, parallel_outputs: bool = True) -> dict:
+    """Run the analysis; write DIR/losses/, summary.json, cycle.png (unless ``plot`` is False)
+    and losses.csv (if ``write_csv``, ``--csv``) atomically
     (:func:`gearloss_core.outputs.atomic_output_dir`: a staging sibling renamed at the end; an
     --out that is or contains the bag, or a non-empty --out without ``force``, is refused before
     anything is read). ``evaluator`` ("table" or "exact"; default: the model's) chooses how the
-    losses are computed (:func:`evaluate_samples`); ``write_csv`` False leaves losses.csv out
-    (``--no-csv``: the bag and the summary hold everything). Returns the summary dict; its
-    ``timings_s`` holds the breakdown :data:`TIMING_KEYS`."""
+    losses are computed (:func:`evaluate_samples`). With ``parallel_outputs`` cycle.png and
+    losses.csv are written by a forked worker process while this one serializes and writes the
+    bag (:class:`OutputWorker`; in this process where forking is not possible). Returns the
+    summary dict; its ``timings_s`` holds the breakdown :data:`TIMING_KEYS`."""
     t_wall = time.perf_counter()
     clock = {"t": t_wall}
     timings = dict.fromkeys(TIMING_KEYS, 0.0)
@@ -425,8 +532,8 @@ def analyze(bag, out, *, model, joint_name="input_shaft", sync="stamp", start_s=
     limits = limits or model.limits
     check_output_dir(out, force=force, inputs=[bag])
     bagio.check_bag_path(bag)
-    if plot:
-        require("matplotlib", "cycle.png; or use --no-plot")
+    if plot:   # imported where the plot is drawn (the worker): only its presence here
+        require_installed("matplotlib", "cycle.png; or use --no-plot")
     inp = bagio.read_inputs(bag, joint_name, start_s, duration_s, topics=topics, types=types,
                             torque_timeout_s=torque_timeout_s, output_joint=output_joint)
     smp = prepare(inp, sync, joint_name)
@@ -472,179 +579,202 @@ def analyze(bag, out, *, model, joint_name="input_shaft", sync="stamp", start_s=
     model_name = model.loss_model.name
     used_by = np.where(valid, res.evaluator, "")
 
+    t0 = int(smp.time_ns[0])
+    time_s = (smp.time_ns - t0) / 1e9
+    speed = np.where(valid, s["input_speed"], speed_in)
+    torque = np.where(valid, s["input_torque"], torque_in)
+    # ---- summary
+    E = {k: energy(s[k], dt, counted) for k in ("input_power", "output_power", "total_loss",
+                                                "mesh_loss", "bearing_loss")}
+    e_stage = {}
+    for name in stage_names:
+        e_stage[name] = {"total_j": energy(s[f"{name}_total_w"], dt, counted),
+                         "bearings_j": energy(s[f"{name}_bearings_w"], dt, counted)}
+        for k in MESH_KINDS:
+            for p in PARTS:
+                e_stage[name][f"{k}_{p}_j"] = energy(s[f"{name}_{k}_{p}_w"], dt, counted)
+    e_kind = {k: {p: energy(s[f"{k}_{p}_w"], dt, counted) for p in PARTS}
+              for k in MESH_KINDS}
+    drive = counted & (np.nan_to_num(s["input_power"]) > 0)
+    e_in_drive = energy(s["input_power"], dt, drive)
+    e_out_drive = energy(s["output_power"], dt, drive)
+    time_gear: dict[str, float] = {}
+    no_gear = code == STATUS_NO_GEAR
+    if no_gear.any():
+        time_gear["no gear state"] = float(dt[no_gear].sum())
+    for g in np.unique(gear):
+        m = (gear == g) & ~shift & ~no_gear
+        if m.any():
+            time_gear["N" if g == 0 else gear_label(int(g))] = float(dt[m].sum())
+    time_gear["shifting"] = float(dt[shift & ~no_gear].sum())
+    texts, text_code = csv_columns.factorize(status)   # in order of first appearance
+    counts = dict(zip(texts, np.bincount(text_code, minlength=len(texts)).tolist()))
+    code_counts = {Status(int(c)).name: int(k) for c, k in
+                   zip(*np.unique(code, return_counts=True))}
+    anomalies = dict(smp.anomalies)
+    anomalies.update({"gaps": n_gaps, "gap_time_not_integrated_s": gap_lost_s,
+                      "max_gap_s": gap_limit,
+                      "stale_or_missing_gear": int(np.count_nonzero(code == STATUS_NO_GEAR)),
+                      "stale_or_missing_oil_temperature": int(np.count_nonzero(
+                          code == STATUS_NO_OIL_TEMPERATURE)),
+                      "invalid_inputs": int(np.count_nonzero(code == STATUS_INVALID_INPUT)),
+                      "unknown_gear": int(np.count_nonzero(code == STATUS_UNKNOWN_GEAR)),
+                      "not_converged": int(not_conv.sum())})
+    duration = float(dt.sum())
+    summary = {
+        "bag": str(bag),
+        "window": {"start_s": start_s, "duration_s": duration_s,
+                   "first_time_ns": t0, "last_time_ns": int(smp.time_ns[-1])},
+        "loss_model": model_name,
+        "loss_allocation": model.loss_allocation,
+        "evaluator": evaluator_name,
+        "evaluator_counts": {e: int(np.count_nonzero(used_by == e)) for e in EVALUATORS},
+        "evaluator_rule": ("per sample with a loss: 'table' = the loss table interpolated, "
+                           "'exact' = the converged power flow (the exact evaluator, or "
+                           "the table evaluator outside the table's domain or when the "
+                           "model's parameters differ from the table's)"),
+        "transmission": model.transmission.name,
+        "joint_name": joint_name,
+        "sync": sync,
+        "rules": {"gear_timeout_s": timeouts.gear_timeout_s,
+                  "oil_temperature_timeout_s": timeouts.oil_temperature_timeout_s,
+                  "default_oil_temperature_c": default_oil_temperature_c,
+                  "limits": dataclasses.asdict(limits), "max_gap_s": gap_limit},
+        "energy_rule": ENERGY_RULE,
+        "duration_s": duration,
+        "span_s": (int(smp.time_ns[-1]) - t0) / 1e9 + period,
+        "median_period_s": period,
+        "samples": int(n),
+        "valid_samples": int(valid.sum()),
+        "counted_samples": int(counted.sum()),
+        "not_converged_samples": int(not_conv.sum()),
+        "status_counts": counts,
+        "status_code_counts": code_counts,
+        "anomalies": anomalies,
+        "counted_time_s": float(dt[counted].sum()),
+        "messages": inp.messages,
+        "energy_in_j": E["input_power"],
+        "energy_out_j": E["output_power"],
+        "energy_loss_j": E["total_loss"],
+        "energy_mesh_j": E["mesh_loss"],
+        "energy_bearings_j": E["bearing_loss"],
+        "energy_per_stage_j": e_stage,
+        "scope": model.scope,
+        "energy_load_dependent_j": energy(s["load_dependent_loss"], dt, counted),
+        "energy_load_independent_j": energy(s["load_independent_loss"], dt, counted),
+        "energy_clutch_drag_j": energy(s["clutch_drag_loss"], dt, counted),
+        "energy_bearing_no_load_j": energy(s["bearing_no_load_loss"], dt, counted),
+        "energy_seals_j": energy(s["seal_loss"], dt, counted),
+        "energy_drag_per_element_j": {c[5:-2]: energy(s[c], dt, counted)
+                                      for c in sorted(s) if c.startswith("drag_")},
+        "energy_per_mesh_kind_j": e_kind,
+        "energy_sliding_j": sum(e_kind[k]["sliding"] for k in MESH_KINDS),
+        "energy_rolling_j": sum(e_kind[k]["rolling"] for k in MESH_KINDS),
+        "energy_in_drive_j": e_in_drive,
+        "energy_out_drive_j": e_out_drive,
+        "cycle_efficiency": (E["output_power"] / E["input_power"]
+                             if E["input_power"] > 0 and E["output_power"] >= 0 else None),
+        "drive_efficiency": (e_out_drive / e_in_drive
+                             if e_in_drive > 0 and e_out_drive >= 0 else None),
+        "efficiency_definition": ("cycle_efficiency = energy_out_j / energy_in_j (net, "
+                                  "coasting included; null unless both are >= 0 and the "
+                                  "input positive); drive_efficiency = the same over samples "
+                                  "with positive input power only"),
+        "time_per_gear_s": time_gear,
+        "health": health_summary(hs, time_s, health_params, output_joint),
+    }
+    lap("other")
+
     with atomic_output_dir(out, force=force, inputs=[bag], command="analyze") as stage:
-        # ---- bag of GearTrainLoss: serialized in groups of one byte layout
-        data = loss_messages(res, valid, status, code, gear, speed_in, torque_in, temp,
-                             stamps_sec, stamps_nsec, model_name, stage_names, model.scope)
-        lap("serialize")
-        # bag time: the sync time (sorted); provenance as the user gave it, not resolved
-        bagio.write_bag(stage / "losses",
-                        {bagio.LOSS_TOPIC: (bagio.LOSS_TYPE, [bagio.qos(True, 100)])},
-                        ((bagio.LOSS_TOPIC, t, d) for t, d in zip(smp.time_ns.tolist(), data)),
-                        custom={"gearloss.source_bag": str(bag),
-                                "gearloss.loss_model": model_name,
-                                "gearloss.loss_allocation": model.loss_allocation,
-                                "gearloss.evaluator": evaluator_name,
-                                "gearloss.sync": sync})
-        del data
-        lap("write")
-        # ---- CSV
-        t0 = int(smp.time_ns[0])
-        time_s = (smp.time_ns - t0) / 1e9
-        speed = np.where(valid, s["input_speed"], speed_in)
-        torque = np.where(valid, s["input_torque"], torque_in)
-        cols = ["input_power", "output_speed", "output_torque", "output_power", "total_loss",
-                "mesh_loss", "bearing_loss", "efficiency"]
-        stage_cols = []
-        for name in stage_names:
-            stage_cols.append(f"{name}_total_w")
-            stage_cols += [f"{name}_{k}_{p}_w" for k in MESH_KINDS for p in PARTS]
-            stage_cols.append(f"{name}_bearings_w")
-        kind_cols = [f"{k}_{p}_w" for k in MESH_KINDS for p in PARTS]
-        kind_cols += list(SPIN_COLUMNS) + sorted(c for c in s if c.startswith("drag_"))
-        health_cols = {}
-        if hs is not None:  # the measured output shaft: measured loss, residual, detector
-            health_cols = {"measured_loss_w": hs.measured_loss, "loss_residual_w": hs.residual,
-                           "relative_residual": hs.relative_residual,
-                           "health_cusum_high": hs.cusum_high, "health_cusum_low": hs.cusum_low,
-                           "health_level": hs.level.astype(float)}
-        labels = {int(g): ("N" if g == 0 else gear_label(int(g))) for g in np.unique(gear)}
-        columns = ([
-            ("time_s", "f6", time_s), ("stamp_ns", "int", stamp_ns),
-            ("gear", "text", _labels(gear, labels)),
-            ("shift_in_progress", "int", shift.astype(np.int64)),
-            ("valid", "int", valid.astype(np.int64)),
-            ("converged", "int", (conv & valid).astype(np.int64)),
-            ("counted", "int", counted.astype(np.int64)), ("status", "text", status),
-            ("status_code", "int", code.astype(np.int64)), ("evaluator", "text", used_by),
-            ("hold_s", "g9", dt), ("oil_temperature_c", "g9", temp),
-            ("input_speed_rad_s", "g9", speed), ("input_torque_nm", "g9", torque)]
-            + [(c, "g9", s[c]) for c in cols + stage_cols + kind_cols]
-            + [(c, "g9", v) for c, v in health_cols.items()])
+        # ---- CSV and plot: started first, in a worker process where possible
+        jobs = []
         if write_csv:
-            csv_columns.write_csv(stage / "losses.csv", columns)
-        del columns
-        lap("csv")
-        # ---- summary
-        E = {k: energy(s[k], dt, counted) for k in ("input_power", "output_power", "total_loss",
-                                                    "mesh_loss", "bearing_loss")}
-        e_stage = {}
-        for name in stage_names:
-            e_stage[name] = {"total_j": energy(s[f"{name}_total_w"], dt, counted),
-                             "bearings_j": energy(s[f"{name}_bearings_w"], dt, counted)}
-            for k in MESH_KINDS:
-                for p in PARTS:
-                    e_stage[name][f"{k}_{p}_j"] = energy(s[f"{name}_{k}_{p}_w"], dt, counted)
-        e_kind = {k: {p: energy(s[f"{k}_{p}_w"], dt, counted) for p in PARTS}
-                  for k in MESH_KINDS}
-        drive = counted & (np.nan_to_num(s["input_power"]) > 0)
-        e_in_drive = energy(s["input_power"], dt, drive)
-        e_out_drive = energy(s["output_power"], dt, drive)
-        time_gear: dict[str, float] = {}
-        no_gear = code == STATUS_NO_GEAR
-        if no_gear.any():
-            time_gear["no gear state"] = float(dt[no_gear].sum())
-        for g in np.unique(gear):
-            m = (gear == g) & ~shift & ~no_gear
-            if m.any():
-                time_gear["N" if g == 0 else gear_label(int(g))] = float(dt[m].sum())
-        time_gear["shifting"] = float(dt[shift & ~no_gear].sum())
-        texts, text_code = csv_columns.factorize(status)   # in order of first appearance
-        counts = dict(zip(texts, np.bincount(text_code, minlength=len(texts)).tolist()))
-        code_counts = {Status(int(c)).name: int(k) for c, k in
-                       zip(*np.unique(code, return_counts=True))}
-        anomalies = dict(smp.anomalies)
-        anomalies.update({"gaps": n_gaps, "gap_time_not_integrated_s": gap_lost_s,
-                          "max_gap_s": gap_limit,
-                          "stale_or_missing_gear": int(np.count_nonzero(code == STATUS_NO_GEAR)),
-                          "stale_or_missing_oil_temperature": int(np.count_nonzero(
-                              code == STATUS_NO_OIL_TEMPERATURE)),
-                          "invalid_inputs": int(np.count_nonzero(code == STATUS_INVALID_INPUT)),
-                          "unknown_gear": int(np.count_nonzero(code == STATUS_UNKNOWN_GEAR)),
-                          "not_converged": int(not_conv.sum())})
-        duration = float(dt.sum())
-        summary = {
-            "bag": str(bag),
-            "window": {"start_s": start_s, "duration_s": duration_s,
-                       "first_time_ns": t0, "last_time_ns": int(smp.time_ns[-1])},
-            "loss_model": model_name,
-            "loss_allocation": model.loss_allocation,
-            "evaluator": evaluator_name,
-            "evaluator_counts": {e: int(np.count_nonzero(used_by == e)) for e in EVALUATORS},
-            "evaluator_rule": ("per sample with a loss: 'table' = the loss table interpolated, "
-                               "'exact' = the converged power flow (the exact evaluator, or "
-                               "the table evaluator outside the table's domain or when the "
-                               "model's parameters differ from the table's)"),
-            "transmission": model.transmission.name,
-            "joint_name": joint_name,
-            "sync": sync,
-            "rules": {"gear_timeout_s": timeouts.gear_timeout_s,
-                      "oil_temperature_timeout_s": timeouts.oil_temperature_timeout_s,
-                      "default_oil_temperature_c": default_oil_temperature_c,
-                      "limits": dataclasses.asdict(limits), "max_gap_s": gap_limit},
-            "energy_rule": ENERGY_RULE,
-            "duration_s": duration,
-            "span_s": (int(smp.time_ns[-1]) - t0) / 1e9 + period,
-            "median_period_s": period,
-            "samples": int(n),
-            "valid_samples": int(valid.sum()),
-            "counted_samples": int(counted.sum()),
-            "not_converged_samples": int(not_conv.sum()),
-            "status_counts": counts,
-            "status_code_counts": code_counts,
-            "anomalies": anomalies,
-            "counted_time_s": float(dt[counted].sum()),
-            "messages": inp.messages,
-            "energy_in_j": E["input_power"],
-            "energy_out_j": E["output_power"],
-            "energy_loss_j": E["total_loss"],
-            "energy_mesh_j": E["mesh_loss"],
-            "energy_bearings_j": E["bearing_loss"],
-            "energy_per_stage_j": e_stage,
-            "scope": model.scope,
-            "energy_load_dependent_j": energy(s["load_dependent_loss"], dt, counted),
-            "energy_load_independent_j": energy(s["load_independent_loss"], dt, counted),
-            "energy_clutch_drag_j": energy(s["clutch_drag_loss"], dt, counted),
-            "energy_bearing_no_load_j": energy(s["bearing_no_load_loss"], dt, counted),
-            "energy_seals_j": energy(s["seal_loss"], dt, counted),
-            "energy_drag_per_element_j": {c[5:-2]: energy(s[c], dt, counted)
-                                          for c in sorted(s) if c.startswith("drag_")},
-            "energy_per_mesh_kind_j": e_kind,
-            "energy_sliding_j": sum(e_kind[k]["sliding"] for k in MESH_KINDS),
-            "energy_rolling_j": sum(e_kind[k]["rolling"] for k in MESH_KINDS),
-            "energy_in_drive_j": e_in_drive,
-            "energy_out_drive_j": e_out_drive,
-            "cycle_efficiency": (E["output_power"] / E["input_power"]
-                                 if E["input_power"] > 0 and E["output_power"] >= 0 else None),
-            "drive_efficiency": (e_out_drive / e_in_drive
-                                 if e_in_drive > 0 and e_out_drive >= 0 else None),
-            "efficiency_definition": ("cycle_efficiency = energy_out_j / energy_in_j (net, "
-                                      "coasting included; null unless both are >= 0 and the "
-                                      "input positive); drive_efficiency = the same over samples "
-                                      "with positive input power only"),
-            "time_per_gear_s": time_gear,
-            "health": health_summary(hs, time_s, health_params, output_joint),
-        }
-        lap("other")
+            columns = csv_table(time_s, stamp_ns, gear, shift, valid, conv, counted, status, code,
+                                used_by, dt, temp, speed, torque, s, stage_names, hs)
+            jobs.append(("csv", lambda: csv_columns.write_csv(stage / "losses.csv", columns)))
         if plot:
-            plot_cycle(stage / "cycle.png", time_s, speed, torque, gear, shift, temp, s,
-                       stage_names, counted, dt, title=f"{bag.name} — {model_name}")
-        lap("plot")
+            jobs.append(("plot", lambda: plot_cycle(
+                stage / "cycle.png", time_s, speed, torque, gear, shift, temp, s, stage_names,
+                counted, dt, title=f"{bag.name} — {model_name}")))
+        worker = OutputWorker(jobs, parallel=parallel_outputs)
+        try:
+            # ---- bag of GearTrainLoss: serialized in groups of one byte layout
+            data = loss_messages(res, valid, status, code, gear, speed_in, torque_in, temp,
+                                 stamps_sec, stamps_nsec, model_name, stage_names, model.scope)
+            lap("serialize")
+            # bag time: the sync time (sorted); provenance as the user gave it, not resolved
+            bagio.write_bag(stage / "losses",
+                            {bagio.LOSS_TOPIC: (bagio.LOSS_TYPE, [bagio.qos(True, 100)])},
+                            ((bagio.LOSS_TOPIC, t, d) for t, d in zip(smp.time_ns.tolist(),
+                                                                       data)),
+                            custom={"gearloss.source_bag": str(bag),
+                                    "gearloss.loss_model": model_name,
+                                    "gearloss.loss_allocation": model.loss_allocation,
+                                    "gearloss.evaluator": evaluator_name,
+                                    "gearloss.sync": sync})
+            del data
+            lap("write")
+            step_times = worker.result()
+        finally:
+            worker.cancel()
+        lap("wait")
+        timings.update(step_times)
+        if not worker.forked:   # run here, after the bag: their time is theirs, not a wait
+            timings["wait"] = max(0.0, timings["wait"] - sum(step_times.values()))
         wall = time.perf_counter() - t_wall
         timings["total"] = wall
         summary["solve_time_s"] = timings["solve"]
         summary["wall_time_s"] = wall
-        summary["real_time_factor"] = duration / wall if wall > 0 else None
+        summary["real_time_factor"] = summary["duration_s"] / wall if wall > 0 else None
         summary["timings_s"] = dict(timings)
-        summary["timings_definition"] = (
-            "s of wall time: read = bag read, integrity check, pairing and validity; solve = "
-            "the evaluator (incl. loading the loss table); health = the health detector; "
-            "serialize = CDR of the /losses messages; write = the MCAP bag; csv = losses.csv; "
-            "plot = cycle.png; other = series, energies, summary; total = all (the rest: "
-            "summary.json and the atomic rename)")
+        summary["timings_in_worker"] = [k for k, _ in jobs] if worker.forked else []
+        summary["timings_definition"] = TIMINGS_DEFINITION
         with open(stage / "summary.json", "w") as fh:
             json.dump(summary, fh, indent=2, allow_nan=False, default=_json_default)
     return summary
+
+
+TIMINGS_DEFINITION = (
+    "s of wall time: read = bag read, integrity check, pairing and validity; solve = the "
+    "evaluator (incl. loading the loss table); health = the health detector; serialize = CDR "
+    "of the /losses messages; write = the MCAP bag; csv = losses.csv; plot = cycle.png; other "
+    "= series, energies, summary; wait = waiting for the output worker; total = all (the rest: "
+    "summary.json and the atomic rename). The steps named in timings_in_worker ran in a worker "
+    "process concurrently with serialize, write and other (their times are the worker's and "
+    "overlap those); the others add up to at most total.")
+
+
+def csv_table(time_s, stamp_ns, gear, shift, valid, conv, counted, status, code, used_by, dt,
+              temp, speed, torque, s, stage_names, hs) -> list:
+    """The columns of losses.csv, (header, kind, values) for :func:`csv_columns.write_csv`."""
+    cols = ["input_power", "output_speed", "output_torque", "output_power", "total_loss",
+            "mesh_loss", "bearing_loss", "efficiency"]
+    stage_cols = []
+    for name in stage_names:
+        stage_cols.append(f"{name}_total_w")
+        stage_cols += [f"{name}_{k}_{p}_w" for k in MESH_KINDS for p in PARTS]
+        stage_cols.append(f"{name}_bearings_w")
+    kind_cols = [f"{k}_{p}_w" for k in MESH_KINDS for p in PARTS]
+    kind_cols += list(SPIN_COLUMNS) + sorted(c for c in s if c.startswith("drag_"))
+    health_cols = {}
+    if hs is not None:  # the measured output shaft: measured loss, residual, detector
+        health_cols = {"measured_loss_w": hs.measured_loss, "loss_residual_w": hs.residual,
+                       "relative_residual": hs.relative_residual,
+                       "health_cusum_high": hs.cusum_high, "health_cusum_low": hs.cusum_low,
+                       "health_level": hs.level.astype(float)}
+    labels = {int(g): ("N" if g == 0 else gear_label(int(g))) for g in np.unique(gear)}
+    return ([
+        ("time_s", "f6", time_s), ("stamp_ns", "int", stamp_ns),
+        ("gear", "text", _labels(gear, labels)),
+        ("shift_in_progress", "int", shift.astype(np.int64)),
+        ("valid", "int", valid.astype(np.int64)),
+        ("converged", "int", (conv & valid).astype(np.int64)),
+        ("counted", "int", counted.astype(np.int64)), ("status", "text", status),
+        ("status_code", "int", code.astype(np.int64)), ("evaluator", "text", used_by),
+        ("hold_s", "g9", dt), ("oil_temperature_c", "g9", temp),
+        ("input_speed_rad_s", "g9", speed), ("input_torque_nm", "g9", torque)]
+        + [(c, "g9", s[c]) for c in cols + stage_cols + kind_cols]
+        + [(c, "g9", v) for c, v in health_cols.items()])
 
 
 def requested_evaluator(model, evaluator: str | None) -> str:
@@ -791,6 +921,8 @@ def _json_default(o):
 # ------------------------------------------------------------------------------ plot
 #: points per pixel column above which the plot draws each bin's extremes only
 PLOT_WIDTH_PX = 1320  # 12 in at 110 dpi
+#: subplot margins of cycle.png (figure fractions)
+PLOT_MARGINS = {"left": 0.07, "right": 0.935, "top": 0.965, "bottom": 0.055, "hspace": 0.13}
 
 
 def envelope_indices(n: int, bins: int, series, keep=None) -> np.ndarray:
@@ -881,18 +1013,24 @@ def plot_cycle(path, t, speed, torque, gear, shift, temp, s, stage_names, counte
     a.set_xlabel("time from first sample, s")
     for x in ax:
         x.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # fixed margins (what tight_layout finds for this figure, with room for five-digit tick
+    # labels): tight_layout lays every text out once more, a quarter of the plot's time
+    fig.subplots_adjust(**PLOT_MARGINS)
+    # zlib level 1: a 15 % larger file written in a third of level 6's time
+    fig.savefig(path, dpi=110, pil_kwargs={"compress_level": 1})
     plt.close(fig)
     return path
 
 
 # ------------------------------------------------------------------------------ report
 def format_timings(sm: dict) -> str:
-    """The time breakdown of a run (``--timings``): seconds and share of the total."""
+    """The time breakdown of a run (``--timings``): seconds and share of the total; the steps
+    that ran in the output worker (concurrently with serialize and write) marked so."""
     t = sm["timings_s"]
     total = t["total"] or float("nan")
-    parts = ", ".join(f"{k} {t[k]:.3f} s ({100 * t[k] / total:.0f} %)"
+    in_worker = set(sm.get("timings_in_worker", ()))
+    parts = ", ".join(f"{k} {t[k]:.3f} s ({100 * t[k] / total:.0f} %"
+                      + (", in the output worker)" if k in in_worker else ")")
                       for k in TIMING_KEYS if k != "total")
     return (f"timings: total {t['total']:.3f} s ({sm['real_time_factor']:.0f}x real time): "
             f"{parts}")

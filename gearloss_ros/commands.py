@@ -59,12 +59,12 @@ def cmd_analyze(args) -> int:
                  limits=an.limits_from_args(args, model), max_gap_s=args.max_gap_s,
                  default_oil_temperature_c=args.default_oil_temp_c, force=args.force,
                  output_joint=args.output_joint, health_params=an.health_params_from_args(args),
-                 write_csv=not args.no_csv)
+                 write_csv=args.csv)
     print(an.format_summary(sm))
     if args.timings:
         print(an.format_timings(sm))
-    print(f"-> {Path(args.out)}/ (losses/" + ("" if args.no_csv else ", losses.csv")
-          + ", summary.json" + ("" if args.no_plot else ", cycle.png") + ")")
+    print(f"-> {Path(args.out)}/ (losses/, summary.json" + ("" if args.no_plot else ", cycle.png")
+          + (", losses.csv" if args.csv else "") + ")")
     return 0
 
 
@@ -86,8 +86,8 @@ def register(sub, add_common) -> None:
                         "0 = serial in this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="fleet: an existing Dask scheduler (e.g. tcp://127.0.0.1:8786)")
-    p.add_argument("--out", required=True, help="output directory (losses/, losses.csv, "
-                                                "summary.json, cycle.png)")
+    p.add_argument("--out", required=True, help="output directory (losses/, summary.json, "
+                                                "cycle.png; losses.csv with --csv)")
     p.add_argument("--joint-name", default="input_shaft",
                    help="JointState joint whose velocity/effort are the input speed/torque")
     p.add_argument("--topic", action="append", default=[], metavar="ROLE=NAME",
@@ -142,12 +142,16 @@ def register(sub, add_common) -> None:
                         "--roughness-um), 'exact' solves the power flow for every sample; each "
                         "sample says which one answered (bag field, CSV column, summary counts)")
     p.add_argument("--timings", action="store_true",
-                   help="print the time breakdown (read, solve, serialize, write, csv, plot, "
-                        "total; always in summary.json under timings_s)")
+                   help="print the time breakdown (read, solve, health, serialize, write, csv, "
+                        "plot, other, wait, total; always in summary.json under timings_s)")
     p.add_argument("--no-plot", action="store_true", help="do not write cycle.png")
-    p.add_argument("--no-csv", action="store_true",
-                   help="do not write losses.csv (the losses/ bag and summary.json hold the same "
-                        "values; the CSV is the slowest output of a long cycle)")
+    csv_choice = p.add_mutually_exclusive_group()
+    csv_choice.add_argument("--csv", action="store_true",
+                            help="also write losses.csv, the time series as text (the losses/ "
+                                 "bag holds the same values; the CSV is the slowest output of "
+                                 "a long cycle, 78 MB and seconds for the 1800 s WLTC)")
+    csv_choice.add_argument("--no-csv", action="store_true",
+                            help="no losses.csv: the default (kept for scripts that pass it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     an.add_health_options(p)
     add_common(p)

@@ -2,10 +2,11 @@
 
 ``gearloss analyze BAG... --out DIR`` with more than one bag (globs, a directory of bags, or a
 list file with one path per line) analyses each bag into ``DIR/bags/<name>/`` (the single-bag
-outputs: losses/, losses.csv, summary.json) and writes ``DIR/fleet.parquet`` (pyarrow) and
-``DIR/fleet.csv``: one row per bag with its duration, energies per component, efficiencies, time
-per gear, anomalies and health verdict — or its error: a bag that fails is a row with ``ok``
-false and the error text, and does not stop the others.
+outputs: losses/, summary.json, cycle.png; losses.csv with ``--csv``) and writes
+``DIR/fleet.parquet`` (pyarrow) and ``DIR/fleet.csv``: one row per bag with its duration,
+energies per component, efficiencies, time per gear, anomalies and health verdict — or its
+error: a bag that fails is a row with ``ok`` false and the error text, and does not stop the
+others.
 
 Parallel on a Dask local cluster by default (``--workers N`` processes, one thread each, bound to
 the loopback interface, no dashboard) or on an existing cluster (``--scheduler ADDRESS``);
@@ -351,7 +352,7 @@ def cmd_analyze_many(args, bags: list[Path]) -> int:
                 limits=narrowed or None, max_gap_s=args.max_gap_s,
                 default_oil_temperature_c=args.default_oil_temp_c,
                 output_joint=args.output_joint, health_params=an.health_params_from_args(args),
-                write_csv=not getattr(args, "no_csv", False))
+                write_csv=getattr(args, "csv", False))
     rows = run_fleet(bags, args.out, model_options=model_options, analyze_options=opts,
                      workers=args.workers, scheduler=args.scheduler, force=args.force,
                      progress=progress)
