@@ -79,7 +79,7 @@ from gearloss_core import health
 from gearloss_core.chain import EVALUATORS
 from gearloss_core.evaluators import EXACT, TABLE, SampleLosses
 from gearloss_core.extras import MissingExtraError, missing_extra_message
-from gearloss_core.outputs import atomic_output_dir, check_output_dir
+from gearloss_core.outputs import OutputError, atomic_output_dir, check_output_dir
 from gearloss_core.transmission import TransmissionError, gear_label
 from gearloss_core.validity import (RPM, OperatingLimits, Status, Timeouts, check_samples,
                                      joint_without_data)
@@ -148,6 +148,23 @@ def require_installed(module: str, needed_for: str) -> None:
                                                       needed_for), name=module)
 
 
+def _end_with_parent(parent_pid: int) -> None:
+    """Linux: this (forked) process gets SIGKILL when its parent ``parent_pid`` ends (prctl
+    PR_SET_PDEATHSIG); elsewhere nothing."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import os
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:   # the parent ended before the call
+        os._exit(1)
+
+
 class OutputWorker:
     """Output files written by a forked child process while this one writes the bag.
 
@@ -155,10 +172,12 @@ class OutputWorker:
     directory of :func:`~gearloss_core.outputs.atomic_output_dir`. The child is a fork (it
     has the arrays without copying or pickling them) started by :meth:`__init__`;
     :meth:`result` waits for it and returns the seconds each job took, or raises the child's
-    exception (a child that died without one: RuntimeError with its exit code), so a failed
-    plot or CSV fails the run and the staging directory is removed as for any error.
-    :meth:`cancel` (always called, ``finally``) stops a child that is still running when this
-    process fails, before the staging directory is removed.
+    exception (a child that died without one, e.g. killed for memory:
+    :class:`~gearloss_core.outputs.OutputError` with its exit code), so a failed plot or CSV
+    fails the run and the staging directory is removed as for any error. :meth:`cancel`
+    (always called, ``finally``) stops a child that is still running when this process fails,
+    before the staging directory is removed; on Linux the child also ends with this process
+    if that is killed (``PR_SET_PDEATHSIG``), so a killed run leaves no writer behind.
 
     The jobs run in this process, in :meth:`result`, when ``parallel`` is False, when the
     ``fork`` start method does not exist (Windows), in a daemonic process (a Dask worker of a
@@ -167,6 +186,7 @@ class OutputWorker:
 
     def __init__(self, jobs: list, parallel: bool = True):
         import multiprocessing as mp
+        import os
         import threading
 
         self.jobs = list(jobs)
@@ -178,6 +198,7 @@ class OutputWorker:
                 and not mp.current_process().daemon and threading.active_count() == 1):
             return
         ctx = mp.get_context("fork")
+        self._parent_pid = os.getpid()
         self._conn, child_end = ctx.Pipe(duplex=False)
         sys.stdout.flush()   # the child flushes its copies of the buffers when it ends
         sys.stderr.flush()
@@ -196,6 +217,7 @@ class OutputWorker:
         return times
 
     def _child(self, conn) -> None:
+        _end_with_parent(self._parent_pid)
         try:
             message: tuple = ("ok", self._run())
         except BaseException as exc:  # noqa: BLE001  every failure goes to the parent
@@ -222,7 +244,9 @@ class OutputWorker:
         if kind == "error":
             raise payload
         if kind != "ok" or code != 0:
-            raise RuntimeError(f"the output worker ({names}) ended with exit code {code}")
+            how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+            raise OutputError(f"the output worker writing {names} ended ({how}) before it "
+                              "finished")
         return payload
 
     def cancel(self) -> None:

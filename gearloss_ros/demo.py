@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         # sees): the live and offline losses must then agree sample by sample.
         sm = an.analyze(args.bag, tmp / "offline", model=TransmissionModel(
             None, cli.DEFAULT_LOSS_MODEL), sync="receive" if got is not None else "stamp",
-            start_s=args.start, duration_s=args.duration, plot=False)
+            start_s=args.start, duration_s=args.duration, plot=False, write_csv=got is not None)
         print()
         print(an.format_summary(sm))
         if got is not None:

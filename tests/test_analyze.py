@@ -33,7 +33,7 @@ def run_cli(argv, capsys):
 @pytest.fixture(scope="module")
 def highway_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("an") / "out"
-    rc = cli.main(["analyze", str(BAGS / "highway"), "--out", str(out), *SLICE])
+    rc = cli.main(["analyze", str(BAGS / "highway"), "--out", str(out), *SLICE, "--csv"])
     assert rc == 0
     return out
 
@@ -63,6 +63,24 @@ def test_outputs_exist_and_summary_keys(highway_run):
     assert abs(sm["duration_s"] - 2.5) < 0.05
     assert abs(sum(sm["time_per_gear_s"].values()) - sm["duration_s"]) < 1e-9
     assert (out / "cycle.png").stat().st_size > 10_000
+
+
+def test_csv_is_opt_in(tmp_path, capsys):
+    """The default outputs: the bag, the summary and the plot; losses.csv only with --csv
+    (--no-csv, the default, is accepted; both at once are refused)."""
+    default = [".gearloss-output.json", "cycle.png", "losses", "summary.json"]
+    for extra in ([], ["--no-csv"]):
+        out = tmp_path / f"o{len(extra)}"
+        rc, text, err = run_cli(["analyze", str(BAGS / "highway"), "--out", str(out), *SLICE,
+                                 *extra], capsys)
+        assert rc == 0, err
+        assert sorted(p.name for p in out.iterdir()) == default
+        assert "losses.csv" not in text.splitlines()[-1]
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["analyze", str(BAGS / "highway"), "--out", str(tmp_path / "x"), "--csv",
+                  "--no-csv"])
+    assert exc.value.code == 2 and "not allowed with" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_energy_balance_and_components(highway_run):
@@ -244,7 +262,7 @@ def _synthetic(path: Path, *, gear_type="gearloss_msgs/msg/GearState", skip=(), 
 def test_latest_value_pairing_by_stamp(tmp_path, capsys):
     bag = _synthetic(tmp_path / "syn")
     rc, out, err = run_cli(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none",
-                            "--no-plot"], capsys)
+                            "--no-plot", "--csv"], capsys)
     assert rc == 0, err
     rows = _csv(tmp_path / "o" / "losses.csv")
     assert len(rows) == 100
@@ -270,7 +288,7 @@ def test_latest_value_pairing_by_stamp(tmp_path, capsys):
 def test_pairing_by_receive_time(tmp_path, capsys):
     bag = _synthetic(tmp_path / "syn")
     rc, out, err = run_cli(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none",
-                            "--no-plot", "--sync", "receive"], capsys)
+                            "--no-plot", "--sync", "receive", "--csv"], capsys)
     assert rc == 0, err
     by_ms = {round(float(r["time_s"]) * 1000): r for r in _csv(tmp_path / "o" / "losses.csv")}
     # the 3rd-gear message (stamp 300 ms) is received at 301 ms, after the sample of 300 ms (302 ms)?
@@ -404,7 +422,7 @@ def test_near_zero_torque_window_converges(tmp_path, capsys):
     power flow keeps the lossless driving gears (paper assumption (i)) and converges there."""
     out = tmp_path / "o"
     rc, text, err = run_cli(["analyze", str(BAGS / "urban"), "--out", str(out), "--start", "13.5",
-                             "--duration", "1.0", "--no-plot"], capsys)
+                             "--duration", "1.0", "--no-plot", "--csv"], capsys)
     assert rc == 0, err
     rows = _csv(out / "losses.csv")
     assert rows and not [r for r in rows if r["status"] == an.SOLVER_FAILED]
@@ -417,7 +435,8 @@ def test_non_converged_samples_are_invalid_like_the_node(tmp_path, capsys):
 
     out = tmp_path / "o"
     model = TransmissionModel(None, "ehl", max_iterations=1)
-    an.analyze(BAGS / "urban", out, model=model, start_s=13.5, duration_s=1.0, plot=False)
+    an.analyze(BAGS / "urban", out, model=model, start_s=13.5, duration_s=1.0, plot=False,
+               write_csv=True)
     rows = _csv(out / "losses.csv")
     failed = [r for r in rows if r["status"] == an.SOLVER_FAILED]
     assert failed

@@ -72,7 +72,8 @@ def runs(tmp_path_factory, table_model):
     exact = TransmissionModel(None, "ehl")
     out = {}
     for name, model in (("table", table_model), ("exact", exact)):
-        sm = an.analyze(BAGS / "highway", tmp / name, model=model, plot=False, **WINDOW)
+        sm = an.analyze(BAGS / "highway", tmp / name, model=model, plot=False, write_csv=True,
+                        **WINDOW)
         out[name] = (tmp / name, sm)
     return out
 
@@ -252,12 +253,13 @@ def test_timings_printed_and_in_summary(tmp_path, capsys):
     line = next(ln for ln in text.splitlines() if ln.startswith("timings:"))
     sm = json.loads((out / "summary.json").read_text())
     t = sm["timings_s"]
-    for k in ("read", "solve", "serialize", "write", "csv", "plot", "total"):
+    for k in an.TIMING_KEYS:
         assert k in t and t[k] >= 0.0, k
         assert k in line
+    assert sm["timings_in_worker"] == []      # nothing for the output worker to do
     assert sum(v for k, v in t.items() if k != "total") <= t["total"] + 1e-9
     assert t["total"] <= sm["wall_time_s"] + 1e-9
-    assert t["plot"] < 0.01   # --no-plot
+    assert t["plot"] < 0.01 and t["csv"] < 0.01 and t["wait"] < 0.01   # --no-plot, no --csv
 
 
 def test_roughness_option_makes_the_exact_solver_answer(tmp_path):
@@ -291,7 +293,7 @@ def test_named_range_gears_do_not_crash_the_analyzer(tmp_path):
     bag = _gallery_bag(tmp_path / "aod", [1, 2, 3, 4, 6])
     out = tmp_path / "o"
     rc = cli.main(["analyze", str(bag), "--out", str(out), "--transmission", "ford_aod",
-                   "--evaluator", "exact", "--no-plot"])
+                   "--evaluator", "exact", "--no-plot", "--csv"])
     assert rc == 0
     rows = _csv(out / "losses.csv")
     model = TransmissionModel("ford_aod", "ehl")
@@ -323,7 +325,7 @@ def test_compound_stage_mesh_kinds_are_summed(tmp_path):
     bag = _gallery_bag(tmp_path / "zf6", [2])
     out = tmp_path / "o"
     rc = cli.main(["analyze", str(bag), "--out", str(out), "--transmission", "zf6hp26",
-                   "--evaluator", "exact", "--no-plot"])
+                   "--evaluator", "exact", "--no-plot", "--csv"])
     assert rc == 0
     rows = [r for r in _csv(out / "losses.csv") if r["valid"] == "1"]
     assert len(rows) > 30

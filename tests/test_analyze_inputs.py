@@ -54,7 +54,7 @@ def _analyze(bag, out, *options):
     # the exact evaluator: the losses are compared with the exact solver to 1e-7 below
     proc = subprocess.run([sys.executable, "-m", "gearloss_core.cli", "analyze", str(bag),
                            "--out", str(out), "--no-plot", "--quiet", "--evaluator", "exact",
-                           *options],
+                           "--csv", *options],
                           capture_output=True, text=True, timeout=600)
     return proc
 

@@ -171,6 +171,99 @@ def test_killed_run_leaves_nothing_that_looks_complete(tmp_path):
     assert all(x.name.startswith(".o.incomplete") for x in tmp_path.iterdir())
 
 
+# --------------------------------------------------------------------------- output worker
+def _pid_file_plot(pid_file: Path, then):
+    """A plot_cycle stand-in that records the process it runs in, then does ``then()``."""
+    def plot(*a, **k):
+        pid_file.write_text(str(os.getpid()))
+        then()
+    return plot
+
+
+def test_output_worker_error_fails_the_run_and_leaves_nothing(tmp_path, capsys, monkeypatch):
+    """The plot fails in the worker process: the run fails with its message, nothing is left."""
+    from gearloss_ros import analyze as an
+
+    bag = make_bag(tmp_path / "b", regular(80))
+    pid = tmp_path / "pid"
+
+    def fail():
+        raise ValueError("the plot exploded")
+
+    monkeypatch.setattr(an, "plot_cycle", _pid_file_plot(pid, fail))
+    one_line_error(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none",
+                    "--csv"], capsys, "the plot exploded")
+    assert int(pid.read_text()) != os.getpid()           # it ran in the worker
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b", "pid"]
+
+
+def test_output_worker_killed_fails_the_run(tmp_path, capsys, monkeypatch):
+    """The worker dies without a word (e.g. killed for memory): a one-line error naming it."""
+    import signal
+
+    from gearloss_ros import analyze as an
+
+    bag = make_bag(tmp_path / "b", regular(80))
+    pid = tmp_path / "pid"
+    monkeypatch.setattr(an, "plot_cycle", _pid_file_plot(
+        pid, lambda: os.kill(os.getpid(), signal.SIGKILL)))
+    one_line_error(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none"],
+                   capsys, "output worker", "plot", f"signal {int(signal.SIGKILL)}")
+    assert int(pid.read_text()) != os.getpid()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b", "pid"]
+
+
+def test_failure_while_the_worker_runs_stops_it(tmp_path, capsys, monkeypatch):
+    """The bag write fails while the worker still plots (a minute): the run fails at once, the
+    worker is stopped (no process left writing into a removed directory), nothing is left."""
+    import time
+
+    from gearloss_ros import analyze as an
+
+    bag = make_bag(tmp_path / "b", regular(80))
+    pid = tmp_path / "pid"
+    monkeypatch.setattr(an, "plot_cycle", _pid_file_plot(pid, lambda: time.sleep(60)))
+
+    def full_disk(path, *a, **k):
+        deadline = time.monotonic() + 30
+        while not pid.exists() and time.monotonic() < deadline:  # the worker is plotting
+            time.sleep(0.01)
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(bagio, "write_bag", full_disk)
+    t0 = time.monotonic()
+    one_line_error(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none"],
+                   capsys, "No space left on device")
+    assert time.monotonic() - t0 < 30
+    child = int(pid.read_text())
+    assert child != os.getpid()
+    with pytest.raises(ProcessLookupError):   # stopped and reaped
+        os.kill(child, 0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b", "pid"]
+
+
+def test_outputs_from_the_worker_equal_those_written_in_process(tmp_path):
+    """cycle.png, losses.csv and the bag: the same bytes from the worker process and from
+    this one; summary.json says where they were written."""
+    from gearloss_core.chain import TransmissionModel
+    from gearloss_ros import analyze as an
+
+    bag = make_bag(tmp_path / "b", regular(300))
+    files = {}
+    for parallel in (True, False):
+        out = tmp_path / f"o{parallel}"
+        sm = an.analyze(bag, out, model=TransmissionModel(None, "none"), write_csv=True,
+                        parallel_outputs=parallel)
+        assert sm["timings_in_worker"] == (["csv", "plot"] if parallel else [])
+        files[parallel] = {p: (out / p).read_bytes() for p in
+                           ("cycle.png", "losses.csv", "losses/losses.mcap")}
+        t = sm["timings_s"]
+        mine = [k for k in an.TIMING_KEYS if k != "total" and k not in sm["timings_in_worker"]]
+        assert sum(t[k] for k in mine) <= t["total"] + 1e-9
+        assert t["csv"] > 0 and t["plot"] > 0
+    assert files[True] == files[False]
+
+
 # --------------------------------------------------------------------------- defect 3: totals
 def test_second_joint_in_the_stream_is_ignored(tmp_path, capsys):
     """Defect 3: another joint 1 ms later gave 10x too little energy (same stamps: 0 J)."""
@@ -475,7 +568,8 @@ def test_random_bag_mutations_correct_result_or_one_line_error(tmp_path_factory,
     out = tmp / "o"
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        rc = cli.main(["analyze", str(bag), "--out", str(out), "--model", "none", "--no-plot"])
+        rc = cli.main(["analyze", str(bag), "--out", str(out), "--model", "none", "--no-plot",
+                       "--csv"])
     if rc != 0:
         lines = err.getvalue().strip().splitlines()
         assert rc == 2 and len(lines) == 1 and lines[0].startswith("gearloss: error: "), \

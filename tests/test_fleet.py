@@ -86,7 +86,7 @@ def test_list_file_glob_and_cli_summary(bag_dir, tmp_path):
         fleet.expand_bags([str(bag_dir / "nothing*")])
     out = tmp_path / "fl"
     run = subprocess.run([sys.executable, "-m", "gearloss_core.cli", "analyze", str(lst),
-                          "--out", str(out), "--workers", "0", "--quiet"],
+                          "--out", str(out), "--workers", "0", "--quiet", "--csv"],
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr
     assert (out / "fleet.parquet").is_file() and (out / "bags" / "drive01" / "losses.csv").is_file()

@@ -35,7 +35,7 @@ def _offline(tmp_path, bag):
 
     out = tmp_path / f"off_{bag}"
     sm = analyze(REPO / "bags" / bag, out, model=TransmissionModel(), sync="receive",
-                 start_s=START, duration_s=DURATION, plot=False)
+                 start_s=START, duration_s=DURATION, plot=False, write_csv=True)
     with open(out / "losses.csv") as fh:
         rows = {int(r["stamp_ns"]): r for r in csv.DictReader(fh)}
     return sm["health"], rows

@@ -68,12 +68,12 @@ def test_fresh_venv_analyzes_a_bundled_bag(wheel, tmp_path):
     assert no_rclpy == "True" and location.startswith(str(env_dir)), probe.stdout
     out = tmp_path / "out"
     _run([env_dir / "bin" / "gearloss", "analyze", BAG, "--out", out, "--duration", "10",
-          "--no-plot", "--quiet"], timeout=600, cwd=tmp_path)
+          "--no-plot", "--quiet", "--csv"], timeout=600, cwd=tmp_path)
     assert (out / "losses").is_dir() and (out / "summary.json").is_file()
     # the same analysis from the checkout (this venv) gives the same numbers
     ref = tmp_path / "ref"
     _run([sys.executable, "-m", "gearloss_core.cli", "analyze", BAG, "--out", ref,
-          "--duration", "10", "--no-plot", "--quiet"], timeout=600, cwd=REPO_ROOT)
+          "--duration", "10", "--no-plot", "--quiet", "--csv"], timeout=600, cwd=REPO_ROOT)
     got, want = _rows(out / "losses.csv"), _rows(ref / "losses.csv")
     assert len(got) == len(want) > 500
     assert got[0].keys() == want[0].keys()
