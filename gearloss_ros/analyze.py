@@ -9,7 +9,7 @@ vectorised evaluation per block of ``--chunk`` points), and writes into DIR:
 
 * ``losses/``     rosbag2 MCAP bag, topic ``/losses`` (``gearloss_msgs/msg/GearTrainLoss``), one
   message per sample, header stamp = the sample's stamp, bag time = its sync time; written with
-  chunk and data CRCs (:func:`gearloss_ros.bagio.write_bag`);
+  chunk and data CRCs (:func:`gearloss_ros.bagio.write_topic`);
   fields built by :mod:`gearloss_ros.loss_message` (the same mapping as the live node), the
   ``evaluator`` field naming what produced them; serialized in bulk
   (:mod:`gearloss_ros.cdr_columns`);
@@ -727,15 +727,13 @@ def analyze(bag, out, *, model, joint_name="input_shaft", sync="stamp", start_s=
                                  stamps_sec, stamps_nsec, model_name, stage_names, model.scope)
             lap("serialize")
             # bag time: the sync time (sorted); provenance as the user gave it, not resolved
-            bagio.write_bag(stage / "losses",
-                            {bagio.LOSS_TOPIC: (bagio.LOSS_TYPE, [bagio.qos(True, 100)])},
-                            ((bagio.LOSS_TOPIC, t, d) for t, d in zip(smp.time_ns.tolist(),
-                                                                       data)),
-                            custom={"gearloss.source_bag": str(bag),
-                                    "gearloss.loss_model": model_name,
-                                    "gearloss.loss_allocation": model.loss_allocation,
-                                    "gearloss.evaluator": evaluator_name,
-                                    "gearloss.sync": sync})
+            bagio.write_topic(stage / "losses", bagio.LOSS_TOPIC, bagio.LOSS_TYPE,
+                              [bagio.qos(True, 100)], smp.time_ns, data,
+                              custom={"gearloss.source_bag": str(bag),
+                                      "gearloss.loss_model": model_name,
+                                      "gearloss.loss_allocation": model.loss_allocation,
+                                      "gearloss.evaluator": evaluator_name,
+                                      "gearloss.sync": sync})
             del data
             lap("write")
             step_times = worker.result()
@@ -844,7 +842,7 @@ def loss_messages(res: SampleLosses, valid, status, code, gear, speed_in, torque
     _, first, group = np.unique(packed, return_index=True, return_inverse=True)
     uniq = keys[first]
     group = group.ravel()
-    data: list = [b""] * n
+    data = np.empty(n, dtype=object)   # the bytes of each message, placed group by group
     columns = lm.sample_columns(res, scope=scope)
     for g, key in enumerate(uniq):
         idx = np.flatnonzero(group == g)
@@ -864,9 +862,8 @@ def loss_messages(res: SampleLosses, valid, status, code, gear, speed_in, torque
         f["header"] = header
         buf = cdr_columns.serialize(ts, bagio.LOSS_TYPE, f, idx.size)
         blob, size = buf.tobytes(), buf.shape[1]
-        for r, i in enumerate(idx.tolist()):
-            data[i] = blob[r * size:(r + 1) * size]
-    return data
+        data[idx] = [blob[k:k + size] for k in range(0, len(blob), size)]
+    return data.tolist()
 
 
 def health_of(inp: bagio.BagInputs, smp: Samples, model_loss, valid,

@@ -11,8 +11,9 @@
   per-topic counts against the statistics), used by ``gearloss analyze`` and ``gearloss-replay``;
   optionally skipping damaged chunks and counting the messages lost with them; one pass over
   the file's bytes (:func:`_mcap_records`).
-* :func:`write_bag` / :func:`write_messages` — a rosbag2 MCAP bag, byte for byte as the ``mcap``
-  library's Writer writes it but with the message records assembled in bulk
+* :func:`write_bag` / :func:`write_topic` / :func:`write_messages` — a rosbag2 MCAP bag (rows of
+  any topics / one topic's serialized messages as arrays / rosbags messages), byte for byte as
+  the ``mcap`` library's Writer writes it but with the message records assembled in bulk
   (:func:`_write_mcap`): zstd chunks with chunk CRCs and a data-section CRC, ros2msg schemas,
   channel metadata ``offered_qos_profiles`` and ``topic_type_hash`` (RIHS01), ``ros_distro: jazzy`` in
   ``metadata.yaml`` and in the file's ``rosbag2`` metadata record (as rosbag2 itself writes them).
@@ -771,28 +772,28 @@ def _write_mcap(fh, schemas: list, channels: list, channel_of: np.ndarray,
         bounds.append((a, b, base))
         a = b
 
-    def body_of(a: int, b: int) -> tuple[bytes, bytes]:
-        parts = [first] if a == 0 else []
-        for i in range(a, b):
-            parts.append(hb[i * hs:(i + 1) * hs])
-            parts.append(datas[i])
-        body = b"".join(parts)
-        return body, (zstd.compress(body) if zstd is not None else body)
+    def body_of(a: int, b: int) -> tuple[bytes, bytes, int]:
+        heads = [hb[i * hs:(i + 1) * hs] for i in range(a, b)]
+        body = b"".join(itertools.chain([first] if a == 0 else [],
+                                        itertools.chain.from_iterable(zip(heads, datas[a:b]))))
+        return body, (zstd.compress(body) if zstd is not None else body), zlib.crc32(body)
 
+    import itertools
     from concurrent.futures import ThreadPoolExecutor
 
-    # chunks are compressed by two threads (zstd releases the GIL), at most four ahead
+    # chunks are compressed and their CRCs computed by two threads (zstd and zlib release the
+    # GIL), at most four chunks ahead
     pool = ThreadPoolExecutor(max_workers=2)
     pending = [pool.submit(body_of, a, b) for a, b, _ in bounds[:4]]
     for k, (a, b, base) in enumerate(bounds):
-        body, data = pending.pop(0).result()
+        body, data, body_crc = pending.pop(0).result()
         if k + 4 < len(bounds):
             pending.append(pool.submit(body_of, *bounds[k + 4][:2]))
         offsets = (ends[a:b] - size[a:b]) - base
         t0, t1 = int(log_time[a:b].min()), int(log_time[a:b].max())
         chunk = rec.Chunk(compression="zstd" if zstd is not None else "", data=data,
                           message_start_time=t0, message_end_time=t1,
-                          uncompressed_crc=zlib.crc32(body), uncompressed_size=len(body))
+                          uncompressed_crc=body_crc, uncompressed_size=len(body))
         chunk_bytes = record(chunk)
         if b == n:   # the Writer writes the metadata while the last chunk is still open
             meta_start = state["pos"]
@@ -864,6 +865,33 @@ def write_bag(path: Path, topics: dict, rows, *, custom: dict[str, str] | None =
     ``custom`` goes into metadata.yaml's ``custom_data`` (values as given: callers pass paths
     as the user gave them, not resolved machine paths). Returns the message count per topic.
     """
+    chan, times, datas = [], [], []
+    channel_id = {t: k for k, t in enumerate(topics, 1)}
+    for t, log_time, data in rows:
+        chan.append(channel_id[t])
+        times.append(int(log_time))
+        datas.append(data if isinstance(data, bytes) else bytes(data))
+    return _write_bag(path, topics, np.array(chan, dtype=np.int64),
+                      np.array(times, dtype=np.int64), datas, custom=custom, compress=compress,
+                      chunk_size=chunk_size)
+
+
+def write_topic(path: Path, topic: str, msgtype: str, qos_profiles: list, log_times,
+                datas: list, *, custom: dict[str, str] | None = None, compress: bool = True,
+                chunk_size: int = 1 << 20) -> dict[str, int]:
+    """:func:`write_bag` of one topic given as arrays: ``log_times`` (ns, in order) and the CDR
+    ``datas`` (bytes) of its messages — the same file, without a Python row per message."""
+    times = np.asarray(log_times, dtype=np.int64)
+    if times.shape != (len(datas),):
+        raise ValueError(f"{len(datas)} messages but log times of shape {times.shape}")
+    return _write_bag(path, {topic: (msgtype, qos_profiles)}, np.ones(times.size, np.int64),
+                      times, datas, custom=custom, compress=compress, chunk_size=chunk_size)
+
+
+def _write_bag(path: Path, topics: dict, chan_a: np.ndarray, times_a: np.ndarray, datas: list,
+               *, custom, compress: bool, chunk_size: int) -> dict[str, int]:
+    """:func:`write_bag` of messages as arrays: channel id (1-based position in ``topics``) and
+    log time of each message, and its CDR bytes."""
     metadata_mod = require("rosbags.rosbag2.metadata")
     ts = typestore()
     path = Path(path)
@@ -887,17 +915,10 @@ def write_bag(path: Path, topics: dict, rows, *, custom: dict[str, str] | None =
         channels.append((channel_id[t], schema_ids[mt], t,
                          {"offered_qos_profiles": _yaml_text(qos_dump[t]).strip(),
                           "topic_type_hash": hashes[t]}))
-    chan, times, datas = [], [], []
-    for t, log_time, data in rows:
-        chan.append(channel_id[t])
-        times.append(int(log_time))
-        datas.append(data if isinstance(data, bytes) else bytes(data))
-    chan_a = np.array(chan, dtype=np.int64)
-    times_a = np.array(times, dtype=np.int64)
     counts = {t: int(np.count_nonzero(chan_a == channel_id[t])) for t in topics}
-    start = int(times_a.min()) if times else 0
-    duration = int(times_a.max()) - start if times else 0
-    total = len(times)
+    total = int(times_a.size)
+    start = int(times_a.min()) if total else 0
+    duration = int(times_a.max()) - start if total else 0
     info = {
         "version": 9,
         "storage_identifier": "mcap",

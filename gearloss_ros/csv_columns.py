@@ -148,11 +148,14 @@ def _f6_cells(x: np.ndarray):
 
 
 def factorize(values) -> tuple[list[str], np.ndarray]:
-    """(distinct strings in order of first appearance, code of each value): one dict lookup per
-    value (sorting strings, as np.unique does, is far slower)."""
+    """(distinct strings in order of first appearance, code of each value). The distinct values
+    are found by ``dict.fromkeys`` and coded by ``map`` over a dict's lookup, both loops in C
+    (sorting strings, as np.unique does, is far slower; a Python loop per value too); values
+    are compared by ``str`` (two values with one text get one code)."""
+    items = np.asarray(values, dtype=object).ravel().tolist()
     index: dict[str, int] = {}
-    codes = np.fromiter((index.setdefault(str(v), len(index)) for v in np.asarray(
-        values, dtype=object).ravel().tolist()), dtype=np.int64)
+    code_of = {v: index.setdefault(str(v), len(index)) for v in dict.fromkeys(items)}
+    codes = np.fromiter(map(code_of.__getitem__, items), dtype=np.int64, count=len(items))
     return list(index), codes
 
 

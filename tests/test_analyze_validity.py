@@ -230,7 +230,7 @@ def test_failure_while_the_worker_runs_stops_it(tmp_path, capsys, monkeypatch):
             time.sleep(0.01)
         raise OSError(28, "No space left on device", str(path))
 
-    monkeypatch.setattr(bagio, "write_bag", full_disk)
+    monkeypatch.setattr(bagio, "write_topic", full_disk)
     t0 = time.monotonic()
     one_line_error(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none"],
                    capsys, "No space left on device")
