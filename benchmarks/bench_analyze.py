@@ -7,14 +7,16 @@ the live node at 1x.
                                                  [--replay-duration D] [--no-replay]
 
 * analysis: ``gearloss_ros.analyze.analyze`` — everything ``gearloss analyze`` does (read and
-  check the bag, pair, evaluate, write the /losses bag, CSV, summary, plot) into a temporary
-  directory, a fresh model per run (the table is loaded from the cache inside the timed run, as
-  the CLI does; it is built once beforehand if missing). For each evaluator (``table``, then
-  ``exact``) and output set (all outputs; ``--no-plot``; ``--no-plot --no-csv``, table only)
-  the median of ``--repeats`` runs (default 3) of the wall time and of each part of the
-  breakdown (``summary.json`` ``timings_s``); ratio = cycle duration / median wall time. Only
-  samples with a valid loss count as answered. The cycle energies of the table and exact runs
-  are compared in the same run.
+  check the bag, pair, evaluate, write the /losses bag, summary, plot; the CSV with ``--csv``)
+  into a temporary directory, a fresh model per run (the table is loaded from the cache inside
+  the timed run, as the CLI does; it is built once beforehand if missing). For each evaluator
+  (``table``, then ``exact``) and output set (the default outputs: bag, summary, plot; with
+  ``--csv``; the default outputs written in one process, no output worker; ``--no-plot``; the
+  last three table only) the median of ``--repeats`` runs (default 3) of the wall time and of
+  each part of the breakdown (``summary.json`` ``timings_s``; the plot and CSV times are the
+  output worker's, overlapping serialize and write); ratio = cycle duration / median wall time.
+  Only samples with a valid loss count as answered. The cycle energies of the table and exact
+  runs are compared in the same run.
 * replay: ``gearloss_ros.monitor_node`` (use_sim_time) and ``gearloss-replay --rate 1`` as child
   processes on an isolated DDS domain (localhost only); this process counts ``losses`` and reports
   the achieved rate vs the recorded shaft rate and the samples dropped. A window of the cycle
@@ -51,8 +53,9 @@ def find_or_make_bag(tmp: Path) -> Path:
 
 
 #: output sets of the analysis benchmark: (label, analyze() options)
-OUTPUTS = (("all outputs", {}), ("--no-plot", {"plot": False}),
-           ("--no-plot --no-csv", {"plot": False, "write_csv": False}))
+OUTPUTS = (("default outputs", {}), ("--csv", {"write_csv": True}),
+           ("default outputs, no output worker", {"parallel_outputs": False}),
+           ("--no-plot", {"plot": False}))
 
 
 def bench_analysis(bag: Path, tmp: Path, model_name: str | None, evaluator: str,
@@ -81,6 +84,7 @@ def bench_analysis(bag: Path, tmp: Path, model_name: str | None, evaluator: str,
             "valid": sm["valid_samples"], "evaluator_counts": sm["evaluator_counts"],
             "x_real_time": sm["duration_s"] / wall,
             "timings_s": {k: statistics.median(p[k] for p in parts) for k in an.TIMING_KEYS},
+            "in_worker": sm["timings_in_worker"],
             "energy_loss_j": sm["energy_loss_j"],
             "balance_rel": (sm["energy_in_j"] - sm["energy_out_j"] - sm["energy_loss_j"])
             / sm["energy_loss_j"]}
@@ -93,7 +97,9 @@ def print_analysis(label: str, a: dict) -> None:
           f"{a['samples']} samples ({a['valid']} with losses: {a['evaluator_counts']}) in "
           f"{a['wall_s']:.2f} s wall (median of {len(a['walls_s'])}: "
           + ", ".join(f"{w:.2f}" for w in a["walls_s"]) + f") -> {a['x_real_time']:.0f} x real "
-          f"time; breakdown s (medians): {parts}; energy balance {a['balance_rel']:.1e} rel",
+          f"time; breakdown s (medians): {parts}"
+          + (f" ({', '.join(a['in_worker'])} in the output worker)" if a["in_worker"] else "")
+          + f"; energy balance {a['balance_rel']:.1e} rel",
           flush=True)
 
 

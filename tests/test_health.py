@@ -86,6 +86,69 @@ def test_incremental_equals_batch():
     assert det.s_high == pytest.approx(batch.cusum_high[-1])
 
 
+def _plain_loop(p, t, w_in, t_in, w_out, t_out, pm):
+    """The module notes' recursions written out one sample at a time (the reference for the
+    detector's batch path): CUSUM S+/S-, the EWMA ratio, the level and when it was entered."""
+    sig = health.residual_sigma(p, w_in, t_in, w_out, t_out, pm)
+    res = w_in * t_in - w_out * t_out - pm
+    n = t.size
+    hi, lo, rel, since = (np.full(n, np.nan) for _ in range(4))
+    level = np.zeros(n, np.uint8)
+    s_hi = s_lo = er = em = 0.0
+    lev, since_t, last_t, first = health.OK, math.nan, None, True
+    r_rel = math.nan
+    for i in range(n):
+        slow = abs(w_in[i]) < p.min_speed or abs(w_out[i]) < p.min_speed
+        r, s = float(res[i]), float(sig[i])
+        if not slow and math.isfinite(r) and math.isfinite(s) and s > 0:
+            z = r / s
+            s_hi = max(0.0, s_hi + z - p.allowance)
+            s_lo = max(0.0, s_lo - z - p.allowance)
+            dt = 0.0 if last_t is None else max(float(t[i]) - last_t, 0.0)
+            last_t = float(t[i])
+            d = math.exp(-dt / p.smoothing_time_s)
+            er, em = (r, abs(float(pm[i]))) if first else (d * er + (1 - d) * r,
+                                                           d * em + (1 - d) * abs(float(pm[i])))
+            first = False
+            r_rel = er / em if em > 0 else math.nan
+            m = max(s_hi, s_lo)
+            new = (health.ERROR if m >= p.error_threshold else
+                   health.WARN if m >= p.warn_threshold else health.OK)
+            if new != lev or math.isnan(since_t):
+                lev, since_t = new, float(t[i])
+        hi[i], lo[i], rel[i], since[i], level[i] = s_hi, s_lo, r_rel, since_t, lev
+    return hi, lo, rel, since, level
+
+
+def test_batch_equals_a_plain_per_sample_loop():
+    """The detector's batch path (numpy around the recursions) gives the same bits as the
+    recursions written out sample by sample, with unusable samples (no model loss, slow) and
+    alarms in the series; in one call and in uneven pieces (the node's incremental calls)."""
+    rng = np.random.default_rng(5)
+    n = 6000
+    p, args = _series(rng.standard_normal(n) + np.where(np.arange(n) > 3000, 0.8, 0.0))
+    t, w_in, t_in, w_out, t_out, pm = (a.copy() for a in args)
+    pm[rng.random(n) < 0.2] = np.nan
+    w_out[rng.random(n) < 0.05] = 0.0
+    t = t + rng.uniform(0, 0.004, n)   # uneven sample times
+    want = _plain_loop(p, t, w_in, t_in, w_out, t_out, pm)
+    assert want[4].max() == health.ERROR     # the series trips
+    one = health.detect(t, w_in, t_in, w_out, t_out, pm, params=p)
+    det = health.HealthDetector(p)
+    cuts = [0, 1, 1, 7, 500, 501, 2999, 4000, n]
+    parts = [det.update(*(a[i:j] for a in (t, w_in, t_in, w_out, t_out, pm)))
+             for i, j in zip(cuts[:-1], cuts[1:])]
+    for got in (one, parts):
+        if isinstance(got, list):
+            got = health.HealthSeries(*(np.concatenate([getattr(q, f) for q in got]) for f in (
+                "measured_loss", "residual", "sigma", "relative_residual", "cusum_high",
+                "cusum_low", "level", "since_s")))
+        for mine, ref in zip((got.cusum_high, got.cusum_low, got.relative_residual,
+                              got.since_s, got.level), want):
+            assert mine.dtype == ref.dtype
+            np.testing.assert_array_equal(mine, ref)
+
+
 @pytest.mark.parametrize("kw", [dict(warn_threshold=5, error_threshold=3),
                                 dict(torque_uncertainty_pct=-1), dict(smoothing_time_s=0)])
 def test_bad_parameters(kw):
