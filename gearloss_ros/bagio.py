@@ -24,6 +24,7 @@ extra: ``pip install 'gearloss[bags]'``).
 
 from __future__ import annotations
 
+import operator
 import os
 import stat
 import sys
@@ -509,30 +510,23 @@ def check_integrity(path, lo: int | None = None, hi: int | None = None, *,
                     rep.chunks += 1
                     rep.has_crcs |= rec[0]["uncompressed_crc"] != 0
                     try:
-                        inner = list(_chunk_records(rec[0]))
+                        contents = _chunk_contents(rec[0])
                     except Exception:  # noqa: BLE001  decompression, CRC, framing
                         if not skip_damaged:
                             raise
                         rep.damaged_chunks += 1
                         continue
-                else:
-                    inner = [(kind, *rec)]
-                for r in inner:
-                    if r[0] == "channel":
-                        topics[r[1]] = r[2]
-                    elif r[0] == "message":
-                        _, cid, log_time, data = r
-                        topic = topics.get(cid)
-                        if topic is None:
-                            raise BagError(f"message on unknown channel {cid}")
-                        total[topic] = total.get(topic, 0) + 1
-                        rep.log_times.setdefault(topic, []).append(log_time)
-                        if (lo is None or log_time >= lo) and (hi is None or log_time < hi):
-                            rep.counts[topic] = rep.counts.get(topic, 0) + 1
-                            if collect:
-                                rep.messages.append((topic, log_time, data))
-                    elif r[0] == "statistics":
-                        stats = r[1]
+                    _count_chunk(rep, contents, topics, total, lo, hi, collect)
+                elif kind == "channel":
+                    topics[rec[0]] = rec[1]
+                elif kind == "message":   # a message outside chunks (an unchunked file)
+                    cid, log_time, data = rec
+                    _count_messages(rep, topics, total, np.array([cid], np.int64),
+                                    np.array([log_time], np.int64), [data],
+                                    np.array([(lo is None or log_time >= lo)
+                                              and (hi is None or log_time < hi)]), collect)
+                elif kind == "statistics":
+                    stats = rec[0]
         except BagError as exc:
             raise BagError(f"{path}: corrupt bag ({exc} in {f.name})") from None
         except OSError as exc:
@@ -555,8 +549,51 @@ def check_integrity(path, lo: int | None = None, hi: int | None = None, *,
             raise BagError(f"{path}: {rep.damaged_chunks} damaged chunk(s) in {f.name} and no "
                            "statistics record: the number of lost messages is unknown")
     if collect:
-        rep.messages.sort(key=lambda m: m[1])
+        rep.messages.sort(key=operator.itemgetter(1))   # stable: by log time, else as recorded
     return rep
+
+
+def _count_chunk(rep: IntegrityReport, contents: tuple, topics: dict, total: dict, lo, hi,
+                 collect: bool) -> None:
+    """The records of one chunk (:func:`_chunk_contents`) into the report, as the record loop
+    of :func:`check_integrity` counts them one by one: a channel record defines its topic for
+    the messages after it; a message's channel must be defined; messages are counted per topic,
+    their log times kept, and — in [lo, hi) — collected in record order."""
+    channels, cids, log_times, datas = contents
+    inside = np.ones(cids.size, bool)
+    if lo is not None:
+        inside &= log_times >= lo
+    if hi is not None:
+        inside &= log_times < hi
+    a = 0
+    for at, cid, topic in [*channels, (cids.size, None, None)]:
+        if at > a:   # the messages between two channel records
+            seg = slice(a, at)
+            _count_messages(rep, topics, total, cids[seg], log_times[seg], datas[seg],
+                            inside[seg], collect)
+        a = at
+        if cid is not None:
+            topics[cid] = topic
+
+
+def _count_messages(rep: IntegrityReport, topics: dict, total: dict, cids, log_times, datas,
+                    inside, collect: bool) -> None:
+    names = {}
+    for cid in dict.fromkeys(cids.tolist()):   # in the order of their first message
+        topic = topics.get(cid)
+        if topic is None:
+            raise BagError(f"message on unknown channel {cid}")
+        names[cid] = topic
+        mine = cids == cid
+        total[topic] = total.get(topic, 0) + int(mine.sum())
+        rep.log_times.setdefault(topic, []).extend(log_times[mine].tolist())
+        n_in = int(np.count_nonzero(mine & inside))
+        if n_in:
+            rep.counts[topic] = rep.counts.get(topic, 0) + n_in
+    if collect:
+        keep = range(cids.size) if inside.all() else np.flatnonzero(inside).tolist()
+        ids, times = cids.tolist(), log_times.tolist()
+        rep.messages.extend((names[ids[i]], times[i], datas[i]) for i in keep)
 
 
 class McapFormatError(ValueError):
@@ -631,8 +668,49 @@ def _mcap_records(buf: bytes, validate_data_crc: bool = True):
         pos = body + length
 
 
-def _chunk_records(chunk: dict):
-    """The channel and message records of a chunk (decompressed, its CRC checked)."""
+def _chunk_contents(chunk: dict) -> tuple:
+    """The channel and message records of a chunk (decompressed, its CRC checked), walked record
+    by record with only the positions noted; the messages' fields are then read with numpy.
+    Returns (channels [(index of the next message, channel id, topic)], channel ids (u16 array),
+    log times (int64 array), message datas [bytes])."""
+    data = _chunk_data(chunk)
+    pos, n = 0, len(data)
+    unpack = struct.unpack_from
+    starts: list[int] = []
+    ends: list[int] = []
+    channels = []
+    while pos < n:
+        if pos + 9 > n:
+            raise McapFormatError(f"chunk at offset {chunk['offset']}: truncated record")
+        op = data[pos]
+        (length,) = unpack("<Q", data, pos + 1)
+        body = pos + 9
+        end = body + length
+        if end > n:
+            raise McapFormatError(f"chunk at offset {chunk['offset']}: record beyond its end")
+        if op == _OP_MESSAGE:
+            starts.append(body)
+            ends.append(end)
+        elif op == _OP_CHANNEL:
+            (cid,) = unpack("<H", data, body)
+            topic, _ = _str_at(data, body + 4)
+            channels.append((len(starts), cid, topic))
+        pos = end
+    b = np.array(starts, dtype=np.int64)
+    e = np.array(ends, dtype=np.int64)
+    if b.size and int((e - b).min()) < 14:   # channel id u16, sequence u32, log time u64
+        raise McapFormatError(f"chunk at offset {chunk['offset']}: a message record shorter "
+                              "than its header")
+    raw = np.frombuffer(data, dtype=np.uint8)
+    cids = raw[b].astype(np.uint16) | (raw[b + 1].astype(np.uint16) << 8)
+    log_times = np.ascontiguousarray(raw[(b + 6)[:, None] + np.arange(8)]).view("<u8")[:, 0] \
+        if b.size else np.zeros(0, np.uint64)
+    datas = [data[i + 22:j] for i, j in zip(starts, ends)]
+    return channels, cids.astype(np.int64), log_times.astype(np.int64), datas
+
+
+def _chunk_data(chunk: dict) -> bytes:
+    """A chunk's records, decompressed, its CRC checked."""
     import zlib
 
     data = chunk["data"]
@@ -644,24 +722,7 @@ def _chunk_records(chunk: dict):
         raise McapFormatError(f"CRC validation failed for the chunk at offset "
                               f"{chunk['offset']} (expected {chunk['uncompressed_crc']}, "
                               f"calculated {zlib.crc32(data)})")
-    pos, n = 0, len(data)
-    unpack = struct.unpack_from
-    while pos < n:
-        if pos + 9 > n:
-            raise McapFormatError(f"chunk at offset {chunk['offset']}: truncated record")
-        op = data[pos]
-        (length,) = unpack("<Q", data, pos + 1)
-        body = pos + 9
-        if body + length > n:
-            raise McapFormatError(f"chunk at offset {chunk['offset']}: record beyond its end")
-        if op == _OP_MESSAGE:
-            cid, _, log_time = unpack("<HIQ", data, body)
-            yield ("message", cid, log_time, data[body + 22:body + length])
-        elif op == _OP_CHANNEL:
-            (cid,) = unpack("<H", data, body)
-            topic, _ = _str_at(data, body + 4)
-            yield ("channel", cid, topic)
-        pos = body + length
+    return data
 
 
 def latest_index(event_times: np.ndarray, query_times: np.ndarray) -> np.ndarray:
