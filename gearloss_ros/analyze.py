@@ -519,8 +519,6 @@ def energy(power: np.ndarray, dt: np.ndarray, counted: np.ndarray) -> float:
 #: keys of the timing breakdown (summary.json "timings_s", printed with --timings), s
 TIMING_KEYS = ("read", "solve", "health", "serialize", "write", "csv", "plot", "other", "wait",
                "total")
-#: steps of the breakdown that :class:`OutputWorker` may run in a worker process
-WORKER_STEPS = ("csv", "plot")
 
 
 def analyze(bag, out, *, model, joint_name="input_shaft", sync="stamp", start_s=None,
