@@ -578,6 +578,7 @@ def _count_chunk(rep: IntegrityReport, contents: tuple, topics: dict, total: dic
 
 def _count_messages(rep: IntegrityReport, topics: dict, total: dict, cids, log_times, datas,
                     inside, collect: bool) -> None:
+    """Messages of one stretch without channel records (see :func:`_count_chunk`)."""
     names = {}
     for cid in dict.fromkeys(cids.tolist()):   # in the order of their first message
         topic = topics.get(cid)
