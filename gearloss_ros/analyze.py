@@ -811,8 +811,9 @@ def _labels(gear: np.ndarray, labels: dict) -> np.ndarray:
 
 def loss_messages(res: SampleLosses, valid, status, code, gear, speed_in, torque_in, temp,
                   stamps_sec, stamps_nsec, model_name: str, stage_names, scope: str) -> list:
-    """CDR bytes of the GearTrainLoss of every sample, in sample order: the fields of
-    :mod:`gearloss_ros.loss_message` (the node's mapping) for the samples with a loss
+    """CDR bytes of the GearTrainLoss of every sample, in sample order (memoryviews of the
+    groups' buffers): the fields of :mod:`gearloss_ros.loss_message` (the node's mapping) for
+    the samples with a loss
     (:func:`~gearloss_ros.loss_message.sample_columns`) and without one
     (:func:`~gearloss_ros.loss_message.invalid_columns`: the measured speed and torque; the oil
     temperature only where the solver did not converge, as the node), serialized in groups of
@@ -840,7 +841,7 @@ def loss_messages(res: SampleLosses, valid, status, code, gear, speed_in, torque
     _, first, group = np.unique(packed, return_index=True, return_inverse=True)
     uniq = keys[first]
     group = group.ravel()
-    data = np.empty(n, dtype=object)   # the bytes of each message, placed group by group
+    data: list = [b""] * n   # each message's bytes: a view of its row, placed group by group
     columns = lm.sample_columns(res, scope=scope)
     for g, key in enumerate(uniq):
         idx = np.flatnonzero(group == g)
@@ -859,9 +860,10 @@ def loss_messages(res: SampleLosses, valid, status, code, gear, speed_in, torque
                                    loss_model=model_name, stage_names=stage_names)
         f["header"] = header
         buf = cdr_columns.serialize(ts, bagio.LOSS_TYPE, f, idx.size)
-        blob, size = buf.tobytes(), buf.shape[1]
-        data[idx] = [blob[k:k + size] for k in range(0, len(blob), size)]
-    return data.tolist()
+        flat, size = memoryview(buf.reshape(-1)), buf.shape[1]   # no copy of the bytes
+        for r, i in enumerate(idx.tolist()):
+            data[i] = flat[r * size:(r + 1) * size]
+    return data
 
 
 def health_of(inp: bagio.BagInputs, smp: Samples, model_loss, valid,

@@ -942,7 +942,8 @@ def write_topic(path: Path, topic: str, msgtype: str, qos_profiles: list, log_ti
                 datas: list, *, custom: dict[str, str] | None = None, compress: bool = True,
                 chunk_size: int = 1 << 20) -> dict[str, int]:
     """:func:`write_bag` of one topic given as arrays: ``log_times`` (ns, in order) and the CDR
-    ``datas`` (bytes) of its messages — the same file, without a Python row per message."""
+    ``datas`` (bytes-like: bytes or memoryviews) of its messages — the same file, without a
+    Python row per message."""
     times = np.asarray(log_times, dtype=np.int64)
     if times.shape != (len(datas),):
         raise ValueError(f"{len(datas)} messages but log times of shape {times.shape}")
