@@ -11,8 +11,8 @@ the live node at 1x.
   into a temporary directory, a fresh model per run (the table is loaded from the cache inside
   the timed run, as the CLI does; it is built once beforehand if missing). For each evaluator
   (``table``, then ``exact``) and output set (the default outputs: bag, summary, plot; with
-  ``--csv``; the default outputs written in one process, no output worker; ``--no-plot``; the
-  last three table only) the median of ``--repeats`` runs (default 3) of the wall time and of
+  ``--csv``; the default outputs with the output worker forced, and without it; ``--no-plot``;
+  all but the first table only) the median of ``--repeats`` runs (default 3) of the wall time and of
   each part of the breakdown (``summary.json`` ``timings_s``; the plot and CSV times are the
   output worker's, overlapping serialize and write); ratio = cycle duration / median wall time.
   Only samples with a valid loss count as answered. The cycle energies of the table and exact
@@ -54,6 +54,7 @@ def find_or_make_bag(tmp: Path) -> Path:
 
 #: output sets of the analysis benchmark: (label, analyze() options)
 OUTPUTS = (("default outputs", {}), ("--csv", {"write_csv": True}),
+           ("default outputs, output worker", {"parallel_outputs": True}),
            ("default outputs, no output worker", {"parallel_outputs": False}),
            ("--no-plot", {"plot": False}))
 

@@ -21,7 +21,8 @@ vectorised evaluation per block of ``--chunk`` points), and writes into DIR:
   1800 s WLTC: 78 MB, about as long as everything else together).
 
 cycle.png and losses.csv are written by a forked worker process (:class:`OutputWorker`) while
-this one serializes and writes the bag; an error there fails the run like any other.
+this one serializes and writes the bag, when a core is free for it; an error there fails the
+run like any other.
 
 Validity — the node's rules, with the same parameters and defaults
 (:mod:`gearloss_core.validity`): the same checks in the same order, the same status codes and
@@ -165,6 +166,23 @@ def _end_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
+#: cores that must be idle for the output worker (``parallel_outputs`` None): the 1-minute load
+#: average must be below the number of cores minus this (the analysis itself counts as one)
+FREE_CORES_FOR_WORKER = 0.5
+
+
+def core_free() -> bool:
+    """A core is free for the output worker: the 1-minute load average is below the number of
+    cores minus :data:`FREE_CORES_FOR_WORKER` (True where the load average is unknown)."""
+    import os
+
+    try:
+        load = os.getloadavg()[0]
+    except (OSError, AttributeError):
+        return True
+    return load < (os.cpu_count() or 1) - FREE_CORES_FOR_WORKER
+
+
 class OutputWorker:
     """Output files written by a forked child process while this one writes the bag.
 
@@ -179,12 +197,14 @@ class OutputWorker:
     before the staging directory is removed; on Linux the child also ends with this process
     if that is killed (``PR_SET_PDEATHSIG``), so a killed run leaves no writer behind.
 
-    The jobs run in this process, in :meth:`result`, when ``parallel`` is False, when the
-    ``fork`` start method does not exist (Windows), in a daemonic process (a Dask worker of a
-    fleet run: it may not have children) or when other threads run (forking them is unsafe).
+    The jobs run in this process, in :meth:`result`, when ``parallel`` is False — or None (the
+    default) and no core is free (:func:`core_free`: the fork costs CPU time and gains nothing
+    when the cores are busy anyway) —, when the ``fork`` start method does not exist (Windows),
+    in a daemonic process (a Dask worker of a fleet run: it may not have children) or when
+    other threads run (forking them is unsafe).
     """
 
-    def __init__(self, jobs: list, parallel: bool = True):
+    def __init__(self, jobs: list, parallel: bool | None = None):
         import multiprocessing as mp
         import os
         import threading
@@ -194,6 +214,8 @@ class OutputWorker:
         self._conn = None
         #: the jobs run in a child process (else in this one, in :meth:`result`)
         self.forked = False
+        if parallel is None:
+            parallel = core_free()
         if not (self.jobs and parallel and "fork" in mp.get_all_start_methods()
                 and not mp.current_process().daemon and threading.active_count() == 1):
             return
@@ -529,15 +551,16 @@ def analyze(bag, out, *, model, joint_name="input_shaft", sync="stamp", start_s=
             health_params: health.HealthParams | None = None,
             topics: dict | None = None, types: dict | None = None,
             torque_timeout_s: float = 0.1, evaluator: str | None = None,
-            write_csv: bool = False, parallel_outputs: bool = True) -> dict:
+            write_csv: bool = False, parallel_outputs: bool | None = None) -> dict:
     """Run the analysis; write DIR/losses/, summary.json, cycle.png (unless ``plot`` is False)
     and losses.csv (if ``write_csv``, ``--csv``) atomically
     (:func:`gearloss_core.outputs.atomic_output_dir`: a staging sibling renamed at the end; an
     --out that is or contains the bag, or a non-empty --out without ``force``, is refused before
     anything is read). ``evaluator`` ("table" or "exact"; default: the model's) chooses how the
-    losses are computed (:func:`evaluate_samples`). With ``parallel_outputs`` cycle.png and
+    losses are computed (:func:`evaluate_samples`). ``parallel_outputs`` True: cycle.png and
     losses.csv are written by a forked worker process while this one serializes and writes the
-    bag (:class:`OutputWorker`; in this process where forking is not possible). Returns the
+    bag (:class:`OutputWorker`; in this process where forking is not possible); False: in this
+    process; None (default): in the worker if a core is free (:func:`core_free`). Returns the
     summary dict; its ``timings_s`` holds the breakdown :data:`TIMING_KEYS`."""
     t_wall = time.perf_counter()
     clock = {"t": t_wall}

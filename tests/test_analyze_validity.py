@@ -190,6 +190,7 @@ def test_output_worker_error_fails_the_run_and_leaves_nothing(tmp_path, capsys, 
     def fail():
         raise ValueError("the plot exploded")
 
+    monkeypatch.setattr(an, "core_free", lambda: True)   # the worker also on a busy machine
     monkeypatch.setattr(an, "plot_cycle", _pid_file_plot(pid, fail))
     one_line_error(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none",
                     "--csv"], capsys, "the plot exploded")
@@ -205,6 +206,7 @@ def test_output_worker_killed_fails_the_run(tmp_path, capsys, monkeypatch):
 
     bag = make_bag(tmp_path / "b", regular(80))
     pid = tmp_path / "pid"
+    monkeypatch.setattr(an, "core_free", lambda: True)
     monkeypatch.setattr(an, "plot_cycle", _pid_file_plot(
         pid, lambda: os.kill(os.getpid(), signal.SIGKILL)))
     one_line_error(["analyze", str(bag), "--out", str(tmp_path / "o"), "--model", "none"],
@@ -222,6 +224,7 @@ def test_failure_while_the_worker_runs_stops_it(tmp_path, capsys, monkeypatch):
 
     bag = make_bag(tmp_path / "b", regular(80))
     pid = tmp_path / "pid"
+    monkeypatch.setattr(an, "core_free", lambda: True)
     monkeypatch.setattr(an, "plot_cycle", _pid_file_plot(pid, lambda: time.sleep(60)))
 
     def full_disk(path, *a, **k):
@@ -262,6 +265,23 @@ def test_outputs_from_the_worker_equal_those_written_in_process(tmp_path):
         assert sum(t[k] for k in mine) <= t["total"] + 1e-9
         assert t["csv"] > 0 and t["plot"] > 0
     assert files[True] == files[False]
+
+
+def test_output_worker_only_when_a_core_is_free(tmp_path, monkeypatch):
+    """parallel_outputs None (the CLI's): the worker when the load average leaves a core free,
+    else the outputs in this process."""
+    from gearloss_core.chain import TransmissionModel
+    from gearloss_ros import analyze as an
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    for load, free in ((0.3, True), (1.4, True), (1.6, False), (4.0, False)):
+        monkeypatch.setattr(os, "getloadavg", lambda load=load: (load, load, load))
+        assert an.core_free() is free, load
+    bag = make_bag(tmp_path / "b", regular(50))
+    for free in (True, False):
+        monkeypatch.setattr(an, "core_free", lambda free=free: free)
+        sm = an.analyze(bag, tmp_path / f"o{free}", model=TransmissionModel(None, "none"))
+        assert sm["timings_in_worker"] == (["plot"] if free else [])
 
 
 # --------------------------------------------------------------------------- defect 3: totals
