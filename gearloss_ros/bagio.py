@@ -11,8 +11,9 @@
   per-topic counts against the statistics), used by ``gearloss analyze`` and ``gearloss-replay``;
   optionally skipping damaged chunks and counting the messages lost with them; one pass over
   the file's bytes (:func:`_mcap_records`).
-* :func:`write_bag` / :func:`write_messages` — a rosbag2 MCAP bag, byte for byte as the ``mcap``
-  library's Writer writes it but with the message records assembled in bulk
+* :func:`write_bag` / :func:`write_topic` / :func:`write_messages` — a rosbag2 MCAP bag (rows of
+  any topics / one topic's serialized messages as arrays / rosbags messages), byte for byte as
+  the ``mcap`` library's Writer writes it but with the message records assembled in bulk
   (:func:`_write_mcap`): zstd chunks with chunk CRCs and a data-section CRC, ros2msg schemas,
   channel metadata ``offered_qos_profiles`` and ``topic_type_hash`` (RIHS01), ``ros_distro: jazzy`` in
   ``metadata.yaml`` and in the file's ``rosbag2`` metadata record (as rosbag2 itself writes them).
@@ -23,6 +24,7 @@ extra: ``pip install 'gearloss[bags]'``).
 
 from __future__ import annotations
 
+import operator
 import os
 import stat
 import sys
@@ -508,30 +510,23 @@ def check_integrity(path, lo: int | None = None, hi: int | None = None, *,
                     rep.chunks += 1
                     rep.has_crcs |= rec[0]["uncompressed_crc"] != 0
                     try:
-                        inner = list(_chunk_records(rec[0]))
+                        contents = _chunk_contents(rec[0])
                     except Exception:  # noqa: BLE001  decompression, CRC, framing
                         if not skip_damaged:
                             raise
                         rep.damaged_chunks += 1
                         continue
-                else:
-                    inner = [(kind, *rec)]
-                for r in inner:
-                    if r[0] == "channel":
-                        topics[r[1]] = r[2]
-                    elif r[0] == "message":
-                        _, cid, log_time, data = r
-                        topic = topics.get(cid)
-                        if topic is None:
-                            raise BagError(f"message on unknown channel {cid}")
-                        total[topic] = total.get(topic, 0) + 1
-                        rep.log_times.setdefault(topic, []).append(log_time)
-                        if (lo is None or log_time >= lo) and (hi is None or log_time < hi):
-                            rep.counts[topic] = rep.counts.get(topic, 0) + 1
-                            if collect:
-                                rep.messages.append((topic, log_time, data))
-                    elif r[0] == "statistics":
-                        stats = r[1]
+                    _count_chunk(rep, contents, topics, total, lo, hi, collect)
+                elif kind == "channel":
+                    topics[rec[0]] = rec[1]
+                elif kind == "message":   # a message outside chunks (an unchunked file)
+                    cid, log_time, data = rec
+                    _count_messages(rep, topics, total, np.array([cid], np.int64),
+                                    np.array([log_time], np.int64), [data],
+                                    np.array([(lo is None or log_time >= lo)
+                                              and (hi is None or log_time < hi)]), collect)
+                elif kind == "statistics":
+                    stats = rec[0]
         except BagError as exc:
             raise BagError(f"{path}: corrupt bag ({exc} in {f.name})") from None
         except OSError as exc:
@@ -554,8 +549,52 @@ def check_integrity(path, lo: int | None = None, hi: int | None = None, *,
             raise BagError(f"{path}: {rep.damaged_chunks} damaged chunk(s) in {f.name} and no "
                            "statistics record: the number of lost messages is unknown")
     if collect:
-        rep.messages.sort(key=lambda m: m[1])
+        rep.messages.sort(key=operator.itemgetter(1))   # stable: by log time, else as recorded
     return rep
+
+
+def _count_chunk(rep: IntegrityReport, contents: tuple, topics: dict, total: dict, lo, hi,
+                 collect: bool) -> None:
+    """The records of one chunk (:func:`_chunk_contents`) into the report, as the record loop
+    of :func:`check_integrity` counts them one by one: a channel record defines its topic for
+    the messages after it; a message's channel must be defined; messages are counted per topic,
+    their log times kept, and — in [lo, hi) — collected in record order."""
+    channels, cids, log_times, datas = contents
+    inside = np.ones(cids.size, bool)
+    if lo is not None:
+        inside &= log_times >= lo
+    if hi is not None:
+        inside &= log_times < hi
+    a = 0
+    for at, cid, topic in [*channels, (cids.size, None, None)]:
+        if at > a:   # the messages between two channel records
+            seg = slice(a, at)
+            _count_messages(rep, topics, total, cids[seg], log_times[seg], datas[seg],
+                            inside[seg], collect)
+        a = at
+        if cid is not None:
+            topics[cid] = topic
+
+
+def _count_messages(rep: IntegrityReport, topics: dict, total: dict, cids, log_times, datas,
+                    inside, collect: bool) -> None:
+    """Messages of one stretch without channel records (see :func:`_count_chunk`)."""
+    names = {}
+    for cid in dict.fromkeys(cids.tolist()):   # in the order of their first message
+        topic = topics.get(cid)
+        if topic is None:
+            raise BagError(f"message on unknown channel {cid}")
+        names[cid] = topic
+        mine = cids == cid
+        total[topic] = total.get(topic, 0) + int(mine.sum())
+        rep.log_times.setdefault(topic, []).extend(log_times[mine].tolist())
+        n_in = int(np.count_nonzero(mine & inside))
+        if n_in:
+            rep.counts[topic] = rep.counts.get(topic, 0) + n_in
+    if collect:
+        keep = range(cids.size) if inside.all() else np.flatnonzero(inside).tolist()
+        ids, times = cids.tolist(), log_times.tolist()
+        rep.messages.extend((names[ids[i]], times[i], datas[i]) for i in keep)
 
 
 class McapFormatError(ValueError):
@@ -630,8 +669,49 @@ def _mcap_records(buf: bytes, validate_data_crc: bool = True):
         pos = body + length
 
 
-def _chunk_records(chunk: dict):
-    """The channel and message records of a chunk (decompressed, its CRC checked)."""
+def _chunk_contents(chunk: dict) -> tuple:
+    """The channel and message records of a chunk (decompressed, its CRC checked), walked record
+    by record with only the positions noted; the messages' fields are then read with numpy.
+    Returns (channels [(index of the next message, channel id, topic)], channel ids (u16 array),
+    log times (int64 array), message datas [bytes])."""
+    data = _chunk_data(chunk)
+    pos, n = 0, len(data)
+    unpack = struct.unpack_from
+    starts: list[int] = []
+    ends: list[int] = []
+    channels = []
+    while pos < n:
+        if pos + 9 > n:
+            raise McapFormatError(f"chunk at offset {chunk['offset']}: truncated record")
+        op = data[pos]
+        (length,) = unpack("<Q", data, pos + 1)
+        body = pos + 9
+        end = body + length
+        if end > n:
+            raise McapFormatError(f"chunk at offset {chunk['offset']}: record beyond its end")
+        if op == _OP_MESSAGE:
+            starts.append(body)
+            ends.append(end)
+        elif op == _OP_CHANNEL:
+            (cid,) = unpack("<H", data, body)
+            topic, _ = _str_at(data, body + 4)
+            channels.append((len(starts), cid, topic))
+        pos = end
+    b = np.array(starts, dtype=np.int64)
+    e = np.array(ends, dtype=np.int64)
+    if b.size and int((e - b).min()) < 14:   # channel id u16, sequence u32, log time u64
+        raise McapFormatError(f"chunk at offset {chunk['offset']}: a message record shorter "
+                              "than its header")
+    raw = np.frombuffer(data, dtype=np.uint8)
+    cids = raw[b].astype(np.uint16) | (raw[b + 1].astype(np.uint16) << 8)
+    log_times = np.ascontiguousarray(raw[(b + 6)[:, None] + np.arange(8)]).view("<u8")[:, 0] \
+        if b.size else np.zeros(0, np.uint64)
+    datas = [data[i + 22:j] for i, j in zip(starts, ends)]
+    return channels, cids.astype(np.int64), log_times.astype(np.int64), datas
+
+
+def _chunk_data(chunk: dict) -> bytes:
+    """A chunk's records, decompressed, its CRC checked."""
     import zlib
 
     data = chunk["data"]
@@ -643,24 +723,7 @@ def _chunk_records(chunk: dict):
         raise McapFormatError(f"CRC validation failed for the chunk at offset "
                               f"{chunk['offset']} (expected {chunk['uncompressed_crc']}, "
                               f"calculated {zlib.crc32(data)})")
-    pos, n = 0, len(data)
-    unpack = struct.unpack_from
-    while pos < n:
-        if pos + 9 > n:
-            raise McapFormatError(f"chunk at offset {chunk['offset']}: truncated record")
-        op = data[pos]
-        (length,) = unpack("<Q", data, pos + 1)
-        body = pos + 9
-        if body + length > n:
-            raise McapFormatError(f"chunk at offset {chunk['offset']}: record beyond its end")
-        if op == _OP_MESSAGE:
-            cid, _, log_time = unpack("<HIQ", data, body)
-            yield ("message", cid, log_time, data[body + 22:body + length])
-        elif op == _OP_CHANNEL:
-            (cid,) = unpack("<H", data, body)
-            topic, _ = _str_at(data, body + 4)
-            yield ("channel", cid, topic)
-        pos = body + length
+    return data
 
 
 def latest_index(event_times: np.ndarray, query_times: np.ndarray) -> np.ndarray:
@@ -771,28 +834,28 @@ def _write_mcap(fh, schemas: list, channels: list, channel_of: np.ndarray,
         bounds.append((a, b, base))
         a = b
 
-    def body_of(a: int, b: int) -> tuple[bytes, bytes]:
-        parts = [first] if a == 0 else []
-        for i in range(a, b):
-            parts.append(hb[i * hs:(i + 1) * hs])
-            parts.append(datas[i])
-        body = b"".join(parts)
-        return body, (zstd.compress(body) if zstd is not None else body)
+    def body_of(a: int, b: int) -> tuple[bytes, bytes, int]:
+        heads = [hb[i * hs:(i + 1) * hs] for i in range(a, b)]
+        body = b"".join(itertools.chain([first] if a == 0 else [],
+                                        itertools.chain.from_iterable(zip(heads, datas[a:b]))))
+        return body, (zstd.compress(body) if zstd is not None else body), zlib.crc32(body)
 
+    import itertools
     from concurrent.futures import ThreadPoolExecutor
 
-    # chunks are compressed by two threads (zstd releases the GIL), at most four ahead
+    # chunks are compressed and their CRCs computed by two threads (zstd and zlib release the
+    # GIL), at most four chunks ahead
     pool = ThreadPoolExecutor(max_workers=2)
     pending = [pool.submit(body_of, a, b) for a, b, _ in bounds[:4]]
     for k, (a, b, base) in enumerate(bounds):
-        body, data = pending.pop(0).result()
+        body, data, body_crc = pending.pop(0).result()
         if k + 4 < len(bounds):
             pending.append(pool.submit(body_of, *bounds[k + 4][:2]))
         offsets = (ends[a:b] - size[a:b]) - base
         t0, t1 = int(log_time[a:b].min()), int(log_time[a:b].max())
         chunk = rec.Chunk(compression="zstd" if zstd is not None else "", data=data,
                           message_start_time=t0, message_end_time=t1,
-                          uncompressed_crc=zlib.crc32(body), uncompressed_size=len(body))
+                          uncompressed_crc=body_crc, uncompressed_size=len(body))
         chunk_bytes = record(chunk)
         if b == n:   # the Writer writes the metadata while the last chunk is still open
             meta_start = state["pos"]
@@ -864,6 +927,34 @@ def write_bag(path: Path, topics: dict, rows, *, custom: dict[str, str] | None =
     ``custom`` goes into metadata.yaml's ``custom_data`` (values as given: callers pass paths
     as the user gave them, not resolved machine paths). Returns the message count per topic.
     """
+    chan, times, datas = [], [], []
+    channel_id = {t: k for k, t in enumerate(topics, 1)}
+    for t, log_time, data in rows:
+        chan.append(channel_id[t])
+        times.append(int(log_time))
+        datas.append(data if isinstance(data, bytes) else bytes(data))
+    return _write_bag(path, topics, np.array(chan, dtype=np.int64),
+                      np.array(times, dtype=np.int64), datas, custom=custom, compress=compress,
+                      chunk_size=chunk_size)
+
+
+def write_topic(path: Path, topic: str, msgtype: str, qos_profiles: list, log_times,
+                datas: list, *, custom: dict[str, str] | None = None, compress: bool = True,
+                chunk_size: int = 1 << 20) -> dict[str, int]:
+    """:func:`write_bag` of one topic given as arrays: ``log_times`` (ns, in order) and the CDR
+    ``datas`` (bytes-like: bytes or memoryviews) of its messages — the same file, without a
+    Python row per message."""
+    times = np.asarray(log_times, dtype=np.int64)
+    if times.shape != (len(datas),):
+        raise ValueError(f"{len(datas)} messages but log times of shape {times.shape}")
+    return _write_bag(path, {topic: (msgtype, qos_profiles)}, np.ones(times.size, np.int64),
+                      times, datas, custom=custom, compress=compress, chunk_size=chunk_size)
+
+
+def _write_bag(path: Path, topics: dict, chan_a: np.ndarray, times_a: np.ndarray, datas: list,
+               *, custom, compress: bool, chunk_size: int) -> dict[str, int]:
+    """:func:`write_bag` of messages as arrays: channel id (1-based position in ``topics``) and
+    log time of each message, and its CDR bytes."""
     metadata_mod = require("rosbags.rosbag2.metadata")
     ts = typestore()
     path = Path(path)
@@ -887,17 +978,10 @@ def write_bag(path: Path, topics: dict, rows, *, custom: dict[str, str] | None =
         channels.append((channel_id[t], schema_ids[mt], t,
                          {"offered_qos_profiles": _yaml_text(qos_dump[t]).strip(),
                           "topic_type_hash": hashes[t]}))
-    chan, times, datas = [], [], []
-    for t, log_time, data in rows:
-        chan.append(channel_id[t])
-        times.append(int(log_time))
-        datas.append(data if isinstance(data, bytes) else bytes(data))
-    chan_a = np.array(chan, dtype=np.int64)
-    times_a = np.array(times, dtype=np.int64)
     counts = {t: int(np.count_nonzero(chan_a == channel_id[t])) for t in topics}
-    start = int(times_a.min()) if times else 0
-    duration = int(times_a.max()) - start if times else 0
-    total = len(times)
+    total = int(times_a.size)
+    start = int(times_a.min()) if total else 0
+    duration = int(times_a.max()) - start if total else 0
     info = {
         "version": 9,
         "storage_identifier": "mcap",
