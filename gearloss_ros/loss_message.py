@@ -350,7 +350,7 @@ def invalid_columns(gear, status: str, code: int, *, input_speed, input_torque, 
 # A sample series from the core's evaluators (exact or table) -> fields, O(1) per sample
 
 
-def batch_columns(losses, scope: str) -> dict[str, Any]:
+def batch_columns(losses, scope: str, columns: dict[str, Any] | None = None) -> dict[str, Any]:
     """GearTrainLoss field values of every sample of a
     :class:`gearloss_core.evaluators.SampleLosses` (the result of either evaluator) as lists
     over the samples; :func:`batch_fields` picks one sample's fields from them (O(1)).
@@ -358,7 +358,8 @@ def batch_columns(losses, scope: str) -> dict[str, Any]:
     The mapping is :func:`sample_columns`, the analyzer's, turned into Python lists once per
     series; ``scope`` is the model's (``"total"`` or ``"load-dependent"``). A sample whose gear
     is held by an overrunning one-way clutch (``SampleLosses.freewheeling``) transmits nothing
-    and says so (:data:`FREEWHEELING`)."""
+    and says so (:data:`FREEWHEELING`). ``columns``: the series' :func:`sample_columns`, if
+    already computed."""
     def lists(v):
         if isinstance(v, dict):
             return {k: lists(x) for k, x in v.items()}
@@ -366,7 +367,7 @@ def batch_columns(losses, scope: str) -> dict[str, Any]:
             return [lists(x) for x in v]
         return v.tolist() if isinstance(v, np.ndarray) else v
 
-    out = lists(sample_columns(losses, scope=scope))
+    out = lists(columns if columns is not None else sample_columns(losses, scope=scope))
     n = len(losses)
     fw = losses.freewheeling if losses.freewheeling is not None else np.zeros(n, dtype=bool)
     assert losses.element_slip is not None   # set by every evaluator

@@ -115,6 +115,7 @@ except ModuleNotFoundError as _missing:
 
 from . import loss_message
 from .loss_message import STATUS_ERROR, STATUS_INVALID_INPUT
+from .publishing import LossSerializer
 from .node_inputs import DEFAULT_TORQUE_TIMEOUT_S, TYPE_PARAMETERS, NodeInputs
 
 NODE_NAME = "gearloss_monitor"
@@ -263,6 +264,39 @@ class _Counters:
         self.started = time.monotonic()
 
 
+class _Computed:
+    """A sample with a loss: row ``row`` of a series' :class:`SampleLosses` ``result`` and its
+    :func:`~gearloss_ros.loss_message.sample_columns`, with its status (the validity verdict's:
+    "ok", or e.g. computed at the default oil temperature)."""
+
+    __slots__ = ("result", "columns", "row", "status", "code", "evaluator", "opened")
+
+    def __init__(self, result, columns: dict, row: int, reason: str, code: int):
+        self.result, self.columns, self.row = result, columns, row
+        if code == Status.OK:
+            fw = result.freewheeling is not None and bool(result.freewheeling[row])
+            reason = loss_message.FREEWHEELING if fw else "ok"
+        self.status, self.code = reason, int(code)
+        self.evaluator = str(result.evaluator[row])
+        self.opened = tuple(np.flatnonzero(~np.isnan(result.element_slip[row])).tolist())
+
+    def same_layout(self, other: _Computed, msg, other_msg) -> bool:
+        """Whether this sample's message and ``other``'s are serialized together (one series,
+        the same strings and open shift elements)."""
+        return (self.columns is other.columns and self.status == other.status
+                and self.code == other.code and self.evaluator == other.evaluator
+                and self.opened == other.opened
+                and msg.header.frame_id == other_msg.header.frame_id)
+
+    def fields(self, scope: str) -> dict:
+        """The sample's GearTrainLoss fields as :func:`~gearloss_ros.loss_message.batch_fields`
+        gives them (the filled-message path)."""
+        out = loss_message.batch_fields(
+            loss_message.batch_columns(self.result, scope, self.columns), self.row)
+        out["status"], out["status_code"] = self.status, self.code
+        return out
+
+
 class GearLossMonitor(Node):
     """Live transmission losses from input shaft, gear and oil temperature."""
 
@@ -394,6 +428,11 @@ class GearLossMonitor(Node):
         self._health_pub = self._publisher(HealthResidual, "health_residual", LOSSES_QOS)
         self._diag_pub = self._publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._loss_msg = GearTrainLoss()   # reused for every sample (published = serialised)
+        # computed samples are published as CDR bytes, a batch's in one serialization (the
+        # analyzer's); messages filled one by one if that serializer is not rclpy's
+        self._serializer, why = LossSerializer.create(GearTrainLoss, _MSG_CLASSES.__getitem__)
+        if self._serializer is None:
+            self.get_logger().info(f"losses published as filled messages ({why})")
 
     def _publisher(self, msg_type, topic: str, qos: QoSProfile):
         return self.create_publisher(msg_type, topic, qos)
@@ -657,8 +696,20 @@ class GearLossMonitor(Node):
             samples = [(m, f if f is not None else answers.get(i) or self._invalid(
                 gear, "internal error: sample not evaluated", STATUS_ERROR))
                 for i, (m, f) in enumerate(samples)]
+        run: list = []   # consecutive computed samples of one series and byte layout
         for msg, fields in samples:
+            if isinstance(fields, _Computed):
+                if run and not fields.same_layout(run[-1][1], msg, run[-1][0]):
+                    self._publish_computed(run)
+                    run = []
+                run.append((msg, fields))
+                continue
+            if run:
+                self._publish_computed(run)
+                run = []
             self._publish_loss(msg, fields)
+        if run:
+            self._publish_computed(run)
 
     def _check_sample(self, msg: JointState, gear: int, checked: list, index: int):
         """The node's own checks of one sample: invalid fields, or None after appending
@@ -695,11 +746,42 @@ class GearLossMonitor(Node):
         if fields["valid"]:
             c.valid += 1
 
-    def _callback_error(self, exc: BaseException) -> None:
+    def _publish_computed(self, run: list) -> None:
+        """Publish the GearTrainLoss of computed samples ``[(JointState, _Computed)]`` that share
+        one series and byte layout: serialized together (:class:`LossSerializer`), published as
+        CDR bytes in order (a single one is filled as a message: cheaper for one). If the
+        serialization raises, each is published as a filled message."""
+        c = self._counters
+        first = run[0][1]
+        if len(run) == 1:   # one message: filling it costs less than laying out its bytes
+            msg, f = run[0]
+            self._publish_loss(msg, f.fields(self._model.scope))
+            return
+        try:
+            cols = loss_message.take_columns(first.columns, np.array([f.row for _, f in run]),
+                                             len(first.result), first.opened)
+            cols.update(status=first.status, status_code=first.code, evaluator=first.evaluator)
+            cols["header"] = {"stamp": {
+                "sec": np.array([m.header.stamp.sec for m, _ in run], dtype=np.int32),
+                "nanosec": np.array([m.header.stamp.nanosec for m, _ in run], dtype=np.uint32)},
+                "frame_id": run[0][0].header.frame_id}
+            datas = self._serializer.serialize(cols, len(run))
+        except Exception as exc:  # noqa: BLE001  safety net: the samples are still answered
+            self._callback_error(exc, "serialization failed")
+            for msg, f in run:
+                self._publish_loss(msg, f.fields(self._model.scope))
+            return
+        for data in datas:
+            self._losses_pub.publish(data)
+        self._last_status = first.status
+        c.published += len(run)
+        c.valid += len(run)
+
+    def _callback_error(self, exc: BaseException, what: str = "sample skipped") -> None:
         c = self._counters
         c.callback_errors += 1
         c.last_error = f"{type(exc).__name__}: {exc}"[:300]
-        self.get_logger().error(f"sample skipped: {c.last_error}", throttle_duration_sec=5.0)
+        self.get_logger().error(f"{what}: {c.last_error}", throttle_duration_sec=5.0)
 
     def _internal_error(self, exc: BaseException) -> dict:
         """Fields of a sample whose computation raised unexpectedly (counted, logged)."""
@@ -785,13 +867,17 @@ class GearLossMonitor(Node):
                 if not converged[q_res]:
                     answers[i] = self._not_converged(res, q_res, gear)
                     continue
-                fields = loss_message.batch_fields(cols, q_res)
-                if codes[j] != Status.OK:   # e.g. computed at the default oil temperature
-                    fields["status"], fields["status_code"] = reasons[j], codes[j]
+                if self._serializer is not None:
+                    fields = _Computed(res, cols, q_res, reasons[j], codes[j])
+                    evaluator, total = fields.evaluator, float(cols["total_loss"][q_res])
+                else:
+                    fields = loss_message.batch_fields(cols, q_res)
+                    if codes[j] != Status.OK:   # e.g. computed at the default oil temperature
+                        fields["status"], fields["status_code"] = reasons[j], codes[j]
+                    evaluator, total = fields["evaluator"], fields["total_loss"]
                 answers[i] = fields
-                c.by_evaluator[fields["evaluator"]] = c.by_evaluator.get(fields["evaluator"],
-                                                                         0) + 1
-                health.append((msgs[i], speeds[j], torques[j], fields["total_loss"]))
+                c.by_evaluator[evaluator] = c.by_evaluator.get(evaluator, 0) + 1
+                health.append((msgs[i], speeds[j], torques[j], total))
             if converged.any():
                 its = res.iterations[converged]
                 self._last_iterations = int(its[-1])
@@ -803,7 +889,9 @@ class GearLossMonitor(Node):
 
     def _solve(self, gear: int, speeds, torques, temps) -> list:
         """One vectorised evaluation of valid samples of one gear with the node's evaluator:
-        ``[(positions, (SampleLosses, batch_columns), None)]``. If it raises, each sample is
+        ``[(positions, (SampleLosses, columns), None)]`` (columns:
+        :func:`~gearloss_ros.loss_message.sample_columns` if the losses are published serialized,
+        else :func:`~gearloss_ros.loss_message.batch_columns`). If it raises, each sample is
         evaluated alone, so that one bad sample does not take the others; a failing one is
         ``(positions, None, exception)``."""
         c = self._counters
@@ -828,6 +916,8 @@ class GearLossMonitor(Node):
     def _evaluate_series(self, gear: int, speeds, torques, temps):
         res = self._evaluator.evaluate(np.full(speeds.size, gear), speeds, torques, temps)
         res.min_power_for_efficiency = self._base_limits.min_power_for_efficiency
+        if self._serializer is not None:   # columns (arrays) for the batch's serialization
+            return res, loss_message.sample_columns(res, scope=self._model.scope)
         return res, loss_message.batch_columns(res, self._model.scope)
 
     def _not_converged(self, res, q: int, gear: int) -> dict:

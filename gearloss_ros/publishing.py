@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 #: How long a publisher that reached the end of its input waits for reliable subscribers to
 #: acknowledge the last messages before the process exits (s). Without the wait, the tail of a
 #: short bag or CAN log is lost for subscribers that are still catching up.
@@ -18,3 +20,74 @@ def wait_for_acks(publishers, timeout_s: float = ACK_TIMEOUT_S) -> None:
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
         except Exception:  # noqa: BLE001  a publisher without reliable readers: nothing to wait for
             pass
+
+
+class LossSerializer:
+    """``GearTrainLoss`` messages of computed samples as CDR bytes, many at once.
+
+    The live node publishes its batches as serialized messages (rclpy's ``publish`` takes
+    ``bytes``): the samples of a batch that share one byte layout (status, evaluator, open shift
+    elements, frame) are written with one :func:`gearloss_ros.cdr_columns.serialize` call — the
+    analyzer's serializer, from the same field mapping
+    (:func:`gearloss_ros.loss_message.sample_columns`) — instead of one Python message filled
+    and converted per sample (~0.3 ms each). Built by :meth:`create` only if the bytes are those
+    rclpy writes for the installed ``gearloss_msgs`` (checked on a probe message); otherwise
+    the node fills messages (:func:`gearloss_ros.loss_message.assign`).
+    """
+
+    def __init__(self, typestore, msgtype: str):
+        self._typestore, self._msgtype = typestore, msgtype
+
+    @classmethod
+    def create(cls, msg_class, factory) -> tuple[LossSerializer | None, str]:
+        """(serializer, '') if the ``bags`` extra (rosbags) is installed and its bytes equal
+        rclpy's serialization of ``msg_class`` (``factory``: the message classes by name, as
+        :func:`gearloss_ros.loss_message.fill` takes them); else (None, why not)."""
+        from rclpy.serialization import deserialize_message
+
+        from . import loss_message
+
+        try:
+            from . import bagio
+
+            ser = cls(bagio.typestore(), bagio.LOSS_TYPE)
+            probe = _distinct(loss_message.invalid_fields(
+                3, "probe", loss_message.STATUS_ERROR, loss_model="m", stage_names=("A", "BB")))
+            probe.update(open_elements=["C"], open_element_slip=[-1.5],
+                         open_element_drag=[-2.5], open_element_loss=[-3.5])
+            header = {"stamp": {"sec": 12, "nanosec": 345}, "frame_id": "f"}
+            mine = ser.serialize(dict(probe, header=header), 1)[0]
+            msg = loss_message.fill(factory, probe)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
+            msg.header.frame_id = "f"
+            # field by field (every number distinct): the padding bytes rmw leaves are arbitrary
+            same = deserialize_message(mine, msg_class) == msg
+        except Exception as exc:  # noqa: BLE001  any failure: the message path answers
+            return None, f"{type(exc).__name__}: {exc}"
+        if not same:
+            return None, (f"the serialized {msg_class.__name__} is not rclpy's (installed "
+                          "gearloss_msgs built from other definitions than msg_defs)")
+        return ser, ""
+
+    def serialize(self, columns: dict, m: int) -> list[bytes]:
+        """The CDR bytes of m messages from a column message (see
+        :mod:`gearloss_ros.cdr_columns`), one ``bytes`` per message."""
+        from .cdr_columns import serialize
+
+        buf = serialize(self._typestore, self._msgtype, columns, m)
+        blob, size = buf.tobytes(), buf.shape[1]
+        return [blob[r * size:(r + 1) * size] for r in range(m)]
+
+
+def _distinct(fields, counter=None):
+    """``fields`` with every NaN replaced by a distinct number (a probe whose fields cannot be
+    confused with each other)."""
+    counter = counter if counter is not None else [0]
+    if isinstance(fields, dict):
+        return {k: _distinct(v, counter) for k, v in fields.items()}
+    if isinstance(fields, list):
+        return [_distinct(v, counter) for v in fields]
+    if isinstance(fields, float) and math.isnan(fields):
+        counter[0] += 1
+        return counter[0] + 0.25
+    return fields
