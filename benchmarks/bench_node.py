@@ -8,6 +8,14 @@
    answered valid (median and worst repeat).
 2. Throughput: the input rate is stepped up (``--rates``, ``--step`` s per step, ``--repeats``
    times); reported: the highest rate at which every sample of every repeat was answered valid.
+3. With ``--floor``: the same latency runs (once each) against an *echo* node instead (a minimal
+   rclpy process that answers each sample at once with a GearTrainLoss carrying its header): the
+   transport and this client's own overhead (its executor wake-up, the publisher thread sharing
+   its interpreter), which the latencies above include and the node does not cause.
+
+The node's own time per sample is reported from its ``rate`` diagnostics: ``solve`` (evaluation
+and message mapping) and ``processing`` (its whole callback, take to publish, per sample of the
+batch).
 
 The node's evaluator is ``--evaluator`` (``table``, the node's default, or ``exact``); its loss
 table is loaded from the cache (``$GEARLOSS_CACHE_DIR``, else ``$XDG_CACHE_HOME/gearloss``),
@@ -184,12 +192,41 @@ class Bench:
                     "node": self.node_solve_ms(), "invalid": dict(self.invalid)}
 
     def node_solve_ms(self) -> str:
-        """Per-sample evaluation time reported by the node's own diagnostics (last run)."""
+        """Per-sample evaluation and processing times reported by the node's own diagnostics
+        (last run; medians over its diagnostics windows)."""
         if not self.node_rate:
             return "n/a"
-        med = statistics.median(float(v["solve time median ms"]) for v in self.node_rate)
-        worst = max(float(v["solve time max ms"]) for v in self.node_rate)
-        return f"{med:.3f} ms median, {worst:.2f} ms max per sample"
+        out = []
+        for what in ("solve", "processing"):
+            if f"{what} time median ms" not in self.node_rate[0]:
+                continue
+            med = statistics.median(float(v[f"{what} time median ms"]) for v in self.node_rate)
+            worst = max(float(v[f"{what} time max ms"]) for v in self.node_rate)
+            out.append(f"{what} {med:.3f} ms median, {worst:.2f} ms max per sample")
+        return ", ".join(out)
+
+
+ECHO_NODE = '''
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from gearloss_msgs.msg import GearTrainLoss
+from gearloss_ros.monitor_node import LOSSES_QOS
+from gearloss_ros.node_inputs import SHAFT_QOS
+rclpy.init()
+node = rclpy.create_node("gearloss_echo")
+pub = node.create_publisher(GearTrainLoss, "losses", LOSSES_QOS)
+out = GearTrainLoss(valid=True, evaluator="echo")
+def echo(msg):
+    out.header = msg.header
+    pub.publish(out)
+node.create_subscription(JointState, "input_shaft", echo, SHAFT_QOS)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+'''
 
 
 def pct(values, q):
@@ -208,6 +245,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rates", default="100,200,500,1000,1500,2000,3000,5000",
                     help="throughput steps, Hz (stops at the first one not fully answered)")
     ap.add_argument("--step", type=float, default=10.0, help="duration of one throughput step, s")
+    ap.add_argument("--floor", action="store_true",
+                    help="also measure the transport + client floor with an echo node")
+    ap.add_argument("--no-throughput", action="store_true", help="skip the throughput steps")
     args = ap.parse_args(argv)
 
     os.environ.update(ros_helpers.ros_settings())
@@ -241,21 +281,9 @@ def main(argv=None) -> int:
               f"{args.loss_model or 'node default'}, {args.duration:g} s x {args.repeats} per "
               f"rate, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start "
               f"(domain {ros_helpers.DOMAIN_ID})")
-        for rate in (100.0, 1000.0):
-            runs = [bench.run(rate, args.duration) for _ in range(args.repeats)]
-            for r in runs:
-                print(f"  {rate:6g} Hz run: {r['valid']}/{r['sent']} valid "
-                      f"({r['answered']} answered), p50 {r['p50'] * 1e3:.2f} ms, "
-                      f"p99 {r['p99'] * 1e3:.2f} ms, max {r['max'] * 1e3:.1f} ms, "
-                      f"answered by {r['evaluators']}; node: {r['node']}"
-                      + (f"; invalid: {r['invalid']} (last: {bench.last_invalid})"
-                         if r["invalid"] else ""))
-            med = {k: statistics.median(r[k] for r in runs) for k in ("p50", "p99",
-                                                                       "share_valid")}
-            worst = min(r["share_valid"] for r in runs)
-            print(f"latency @ {rate:g} Hz (median of {len(runs)}): p50 {med['p50'] * 1e3:.2f} "
-                  f"ms, p99 {med['p99'] * 1e3:.2f} ms; answered valid {med['share_valid']:.2%} "
-                  f"(worst repeat {worst:.2%})")
+        latency_runs(bench, args.duration, args.repeats)
+        if args.no_throughput:
+            return 0
 
         best = 0.0
         print(f"throughput ({args.step:g} s x {args.repeats} per rate; answered valid / sent):")
@@ -271,6 +299,8 @@ def main(argv=None) -> int:
         print(f"highest input rate with every sample answered valid: {best:g} Hz "
               f"(load average {os.getloadavg()[0]:.1f} at the end)")
     finally:
+        if args.floor:
+            floor(bench, proc, args.duration)
         bench.executor.shutdown()
         bench.node.destroy_node()
         ctx.try_shutdown()
@@ -278,6 +308,42 @@ def main(argv=None) -> int:
         if proc.returncode != 0:
             print(out, file=sys.stderr)
     return 0
+
+
+def latency_runs(bench, duration: float, repeats: int, label: str = "latency") -> None:
+    for rate in (100.0, 1000.0):
+        runs = [bench.run(rate, duration) for _ in range(repeats)]
+        for r in runs:
+            print(f"  {rate:6g} Hz run: {r['valid']}/{r['sent']} valid "
+                  f"({r['answered']} answered), p50 {r['p50'] * 1e3:.2f} ms, "
+                  f"p99 {r['p99'] * 1e3:.2f} ms, max {r['max'] * 1e3:.1f} ms, "
+                  f"answered by {r['evaluators']}; node: {r['node']}"
+                  + (f"; invalid: {r['invalid']} (last: {bench.last_invalid})"
+                     if r["invalid"] else ""))
+        med = {k: statistics.median(r[k] for r in runs) for k in ("p50", "p99", "share_valid")}
+        worst = min(r["share_valid"] for r in runs)
+        print(f"{label} @ {rate:g} Hz (median of {len(runs)}): p50 {med['p50'] * 1e3:.2f} "
+              f"ms, p99 {med['p99'] * 1e3:.2f} ms; answered valid {med['share_valid']:.2%} "
+              f"(worst repeat {worst:.2%})")
+
+
+def floor(bench, node_proc, duration: float) -> None:
+    """The latency runs against the echo node (the monitor stopped first): transport and
+    client overhead, not the node's."""
+    ros_helpers.stop_process(node_proc, check=False)
+    echo = ros_helpers.start_python(["-c", ECHO_NODE])
+    try:
+        deadline = time.monotonic() + 60
+        while bench.shaft.get_subscription_count() == 0 or \
+                bench.node.count_publishers("losses") == 0:
+            if time.monotonic() > deadline or echo.poll() is not None:
+                print(echo.output(), file=sys.stderr)
+                return
+            bench.spin_for(0.05)
+        bench.spin_for(0.5)
+        latency_runs(bench, duration, 1, label="floor (echo node: transport + client)")
+    finally:
+        ros_helpers.stop_process(echo, check=False)
 
 
 if __name__ == "__main__":

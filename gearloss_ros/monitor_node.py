@@ -257,6 +257,7 @@ class _Counters:
         self.max_iterations = 0
         self.max_residual = 0.0
         self.solve_times: list[float] = []   # per-sample time of each vectorised evaluation, s
+        self.process_times: list[float] = []   # per-sample time of each callback (take to publish)
         self.solved = 0             # samples evaluated (valid inputs)
         self.by_evaluator: dict[str, int] = {}   # losses published, by the evaluator that answered
         self.stamps: list[int] = []
@@ -649,6 +650,7 @@ class GearLossMonitor(Node):
         # Take the samples waiting behind this one too: they are answered in order with one
         # vectorised evaluation, and their stamps show the source's period (overload estimate)
         # even when the node falls behind.
+        t0 = time.perf_counter()
         batch = [msg]
         sub = self._shaft_sub
         while len(batch) < DRAIN_MAX:
@@ -658,6 +660,9 @@ class GearLossMonitor(Node):
                 break
             batch.append(taken[0])
         self._answer(batch)
+        # per-sample time of the node's own work on the batch (checks, evaluation, messages,
+        # publishing; not the executor's wait): the ``rate`` diagnostic's processing time
+        self._counters.process_times.append((time.perf_counter() - t0) / len(batch))
 
     def _answer(self, batch: list) -> None:
         """GearTrainLoss of every shaft sample of a batch, published in order: the node's own
@@ -1069,6 +1074,8 @@ class GearLossMonitor(Node):
         in_rate, out_rate = c.samples / elapsed, c.published / elapsed
         med = statistics.median(c.solve_times) if c.solve_times else math.nan
         worst = max(c.solve_times) if c.solve_times else math.nan
+        proc = statistics.median(c.process_times) if c.process_times else math.nan
+        proc_worst = max(c.process_times) if c.process_times else math.nan
         load = in_rate * med if c.solve_times else 0.0
         est = estimate_drops(c.stamps, self._previous_window_stamp)
         if c.stamps:
@@ -1098,6 +1105,8 @@ class GearLossMonitor(Node):
             ("input pauses", est["pauses"]),
             ("solve time median ms", f"{med * 1e3:.3f}"),
             ("solve time max ms", f"{worst * 1e3:.3f}"),
+            ("processing time median ms", f"{proc * 1e3:.3f}"),
+            ("processing time max ms", f"{proc_worst * 1e3:.3f}"),
             ("solver load", f"{load:.3f}"), ("window s", f"{elapsed:.3f}")])
 
         det = self._health

@@ -353,3 +353,48 @@ def test_a_raising_sample_does_not_take_its_batch(ros_env, table_model, monkeypa
         node.map_server.destroy_node()
         node.destroy_node()
         ctx.try_shutdown()
+
+
+def test_serialized_batch_equals_filled_messages(table_model):
+    """The node publishes a batch's computed samples as CDR bytes from one serialization
+    (publishing.LossSerializer); decoded by rclpy they are the messages the filled path
+    (loss_message.batch_fields, one message per sample) gives — exactly, every field — and the
+    core's result by component name (fields_of, rel 1e-9). A serializer whose bytes are not
+    rclpy's for the installed type is refused."""
+    from gearloss_msgs.msg import GearTrainLoss
+    from rclpy.serialization import deserialize_message
+
+    from gearloss_ros import loss_message as lm
+    from gearloss_ros.monitor_node import _MSG_CLASSES
+    from gearloss_ros.publishing import LossSerializer
+
+    ser, why = LossSerializer.create(GearTrainLoss, _MSG_CLASSES.__getitem__)
+    assert ser is not None, why
+    n = 25
+    k = np.arange(n)
+    w, t = 150.0 + 8.0 * k, -120.0 + 18.0 * k
+    res = table_model.evaluator.evaluate(np.full(n, 3), w, t, np.full(n, 80.0))
+    assert res.valid.all() and (res.evaluator == "table").all()
+    opened = np.flatnonzero(~np.isnan(res.element_slip[0])).tolist()
+    assert opened and (~np.isnan(res.element_slip) == ~np.isnan(res.element_slip[0])).all()
+    cols = lm.take_columns(lm.sample_columns(res, scope=table_model.scope), k, n, opened)
+    cols.update(status="ok", status_code=lm.STATUS_OK, evaluator="table")
+    stamps = 1_700_000_000 * 10**9 + 1_000_000 * k
+    cols["header"] = {"stamp": {"sec": (stamps // 10**9).astype(np.int32),
+                                "nanosec": (stamps % 10**9).astype(np.uint32)},
+                      "frame_id": "turbine"}
+    datas = ser.serialize(cols, n)
+    filled = lm.batch_columns(res, table_model.scope)
+    for i, data in enumerate(datas):
+        got = msg_to_dict(deserialize_message(data, GearTrainLoss))
+        assert got["header"] == {"stamp": {"sec": int(stamps[i] // 10**9),
+                                           "nanosec": int(stamps[i] % 10**9)},
+                                 "frame_id": "turbine"}
+        assert_fields_equal(got, lm.batch_fields(filled, i), f"sample {i}", rel=0.0,
+                            abs_tol=0.0)
+        assert_fields_equal(got, fields_of(res, i, table_model), f"sample {i}", rel=REL)
+
+    from gearloss_msgs.msg import HealthResidual
+
+    refused, reason = LossSerializer.create(HealthResidual, _MSG_CLASSES.__getitem__)
+    assert refused is None and reason
