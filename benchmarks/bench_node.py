@@ -197,13 +197,14 @@ class Bench:
         if not self.node_rate:
             return "n/a"
         out = []
-        for what in ("solve", "processing"):
+        for what in ("solve", "processing", "processing cpu"):
             if f"{what} time median ms" not in self.node_rate[0]:
                 continue
             med = statistics.median(float(v[f"{what} time median ms"]) for v in self.node_rate)
-            worst = max(float(v[f"{what} time max ms"]) for v in self.node_rate)
-            out.append(f"{what} {med:.3f} ms median, {worst:.2f} ms max per sample")
-        return ", ".join(out)
+            worst = (f", {max(float(v[f'{what} time max ms']) for v in self.node_rate):.2f} ms "
+                     "max" if f"{what} time max ms" in self.node_rate[0] else "")
+            out.append(f"{what} {med:.3f} ms median{worst}")
+        return "per sample: " + ", ".join(out)
 
 
 ECHO_NODE = '''
@@ -218,10 +219,14 @@ rclpy.init()
 node = rclpy.create_node("gearloss_echo")
 pub = node.create_publisher(GearTrainLoss, "losses", LOSSES_QOS)
 out = GearTrainLoss(valid=True, evaluator="echo")
-def echo(msg):
-    out.header = msg.header
-    pub.publish(out)
-node.create_subscription(JointState, "input_shaft", echo, SHAFT_QOS)
+def echo(msg):   # drains the queue, as the monitor does: one executor wake-up per batch
+    while msg is not None:
+        out.header = msg.header
+        pub.publish(out)
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        msg = taken[0] if taken is not None else None
+sub = node.create_subscription(JointState, "input_shaft", echo, SHAFT_QOS)
 try:
     rclpy.spin(node)
 except (KeyboardInterrupt, ExternalShutdownException):
@@ -248,6 +253,9 @@ def main(argv=None) -> int:
     ap.add_argument("--floor", action="store_true",
                     help="also measure the transport + client floor with an echo node")
     ap.add_argument("--no-throughput", action="store_true", help="skip the throughput steps")
+    ap.add_argument("--node-root", default=str(ROOT),
+                    help="checkout whose gearloss_ros the node runs (default: this one), e.g. "
+                         "another branch's, for A/B runs with the same client")
     args = ap.parse_args(argv)
 
     os.environ.update(ros_helpers.ros_settings())
@@ -259,7 +267,10 @@ def main(argv=None) -> int:
     ros_args = ["-p", f"evaluator:={args.evaluator}"]
     if args.loss_model:
         ros_args += ["-p", f"loss_model:={args.loss_model}"]
-    proc = ros_helpers.start_node("gearloss_ros.monitor_node", ros_args=ros_args)
+    node_env = ros_helpers.ros_child_env({"PYTHONPATH": args.node_root})
+    proc = ros_helpers.start_node("gearloss_ros.monitor_node", ros_args=ros_args,
+                                  env=node_env, cwd=args.node_root)
+    print(f"node from {args.node_root}")
     ctx = Context()
     rclpy.init(context=ctx, domain_id=ros_helpers.DOMAIN_ID)
     bench = Bench(rclpy, ctx)
@@ -299,14 +310,14 @@ def main(argv=None) -> int:
         print(f"highest input rate with every sample answered valid: {best:g} Hz "
               f"(load average {os.getloadavg()[0]:.1f} at the end)")
     finally:
-        if args.floor:
-            floor(bench, proc, args.duration)
-        bench.executor.shutdown()
-        bench.node.destroy_node()
-        ctx.try_shutdown()
         out = ros_helpers.stop_process(proc, check=False)
         if proc.returncode != 0:
             print(out, file=sys.stderr)
+        if args.floor:
+            floor(bench, args.duration)
+        bench.executor.shutdown()
+        bench.node.destroy_node()
+        ctx.try_shutdown()
     return 0
 
 
@@ -327,10 +338,9 @@ def latency_runs(bench, duration: float, repeats: int, label: str = "latency") -
               f"(worst repeat {worst:.2%})")
 
 
-def floor(bench, node_proc, duration: float) -> None:
+def floor(bench, duration: float) -> None:
     """The latency runs against the echo node (the monitor stopped first): transport and
     client overhead, not the node's."""
-    ros_helpers.stop_process(node_proc, check=False)
     echo = ros_helpers.start_python(["-c", ECHO_NODE])
     try:
         deadline = time.monotonic() + 60

@@ -52,8 +52,12 @@ Policies (see docs/guide_node.rst):
   up to the same magnitude as drive torques.
 * Batches: each callback also takes the samples waiting in the subscription's queue (up to
   ``DRAIN_MAX``), evaluates all of them in one vectorised call (validity verdict, then the
-  evaluator) and answers them in order, reusing one message object; their stamps show the
-  source's period even when the node falls behind. If the vectorised call raises, each sample
+  evaluator) and answers them in order; their stamps show the source's period even when the
+  node falls behind. Consecutive computed samples of one layout (status, evaluator, open shift
+  elements) are published as CDR bytes from one serialization
+  (:class:`gearloss_ros.publishing.LossSerializer`: the analyzer's serializer, used only if its
+  bytes are rclpy's for the installed gearloss_msgs); a single sample, and every invalid one,
+  is written into one reused message. If the vectorised call raises, each sample
   is evaluated alone, so that one bad sample gets the error and the others their losses. The
   ``rate`` diagnostic reports the input rate by arrivals and by stamps and the estimated share
   of dropped samples (:func:`estimate_drops`): WARN above 1 %, ERROR above 10 %.
@@ -258,6 +262,7 @@ class _Counters:
         self.max_residual = 0.0
         self.solve_times: list[float] = []   # per-sample time of each vectorised evaluation, s
         self.process_times: list[float] = []   # per-sample time of each callback (take to publish)
+        self.process_cpu_times: list[float] = []   # ... CPU time of this thread (load-independent)
         self.solved = 0             # samples evaluated (valid inputs)
         self.by_evaluator: dict[str, int] = {}   # losses published, by the evaluator that answered
         self.stamps: list[int] = []
@@ -650,7 +655,7 @@ class GearLossMonitor(Node):
         # Take the samples waiting behind this one too: they are answered in order with one
         # vectorised evaluation, and their stamps show the source's period (overload estimate)
         # even when the node falls behind.
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.thread_time()
         batch = [msg]
         sub = self._shaft_sub
         while len(batch) < DRAIN_MAX:
@@ -662,7 +667,9 @@ class GearLossMonitor(Node):
         self._answer(batch)
         # per-sample time of the node's own work on the batch (checks, evaluation, messages,
         # publishing; not the executor's wait): the ``rate`` diagnostic's processing time
-        self._counters.process_times.append((time.perf_counter() - t0) / len(batch))
+        c = self._counters
+        c.process_times.append((time.perf_counter() - t0) / len(batch))
+        c.process_cpu_times.append((time.thread_time() - cpu0) / len(batch))
 
     def _answer(self, batch: list) -> None:
         """GearTrainLoss of every shaft sample of a batch, published in order: the node's own
@@ -1076,6 +1083,7 @@ class GearLossMonitor(Node):
         worst = max(c.solve_times) if c.solve_times else math.nan
         proc = statistics.median(c.process_times) if c.process_times else math.nan
         proc_worst = max(c.process_times) if c.process_times else math.nan
+        proc_cpu = statistics.median(c.process_cpu_times) if c.process_cpu_times else math.nan
         load = in_rate * med if c.solve_times else 0.0
         est = estimate_drops(c.stamps, self._previous_window_stamp)
         if c.stamps:
@@ -1107,6 +1115,7 @@ class GearLossMonitor(Node):
             ("solve time max ms", f"{worst * 1e3:.3f}"),
             ("processing time median ms", f"{proc * 1e3:.3f}"),
             ("processing time max ms", f"{proc_worst * 1e3:.3f}"),
+            ("processing cpu time median ms", f"{proc_cpu * 1e3:.3f}"),
             ("solver load", f"{load:.3f}"), ("window s", f"{elapsed:.3f}")])
 
         det = self._health
@@ -1268,20 +1277,43 @@ def _check_params_files(argv) -> None:
                 raise ValueError(f"--params-file {path}: {exc.strerror or exc}") from None
 
 
-def _spin(executor, logger=None) -> None:
+def _spin(executor, logger=None) -> bool:
     """Spin until shutdown; an exception out of the executor is logged and spinning resumes
-    (callbacks are guarded; this is the last net)."""
+    (callbacks are guarded; this is the last net). True if a signal (SIGINT: KeyboardInterrupt)
+    ended it."""
     while True:
         try:
             executor.spin()
-            return
-        except (KeyboardInterrupt, ExternalShutdownException):
-            return
+            return False
+        except KeyboardInterrupt:
+            return True
+        except ExternalShutdownException:
+            return False
         except Exception as exc:  # noqa: BLE001
             if not executor.context.ok():
-                return
+                return False
             if logger is not None:
                 logger.error(f"executor: {_one_line(exc)}", throttle_duration_sec=5.0)
+
+
+#: longest wait, after a signal, for rclpy's signal thread to have shut the context down, s
+SIGNAL_SHUTDOWN_WAIT_S = 2.0
+
+
+def _wait_for_signal_shutdown(context, timeout_s: float = SIGNAL_SHUTDOWN_WAIT_S) -> None:
+    """After SIGINT, wait until rclpy's own signal handling has finished before anything is
+    torn down.
+
+    rclpy's C signal handler first chains to Python's (the KeyboardInterrupt in this thread),
+    then wakes its signal thread, which triggers the executors' SIGINT guard conditions (a
+    lock-free walk of a global list) and then shuts the contexts down. Destroying an executor
+    unregisters and destroys its guard condition (freeing that list) and destroying a node
+    finalizes rcl entities: done while the signal thread is still walking the list or shutting
+    the context down, this crashed the process (SIGSEGV at exit after SIGINT, seen on a loaded
+    machine, where that thread runs late). The context being shut down is its last step."""
+    deadline = time.monotonic() + timeout_s
+    while context.ok() and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 PARAMETERS_FILE = Path(__file__).resolve().parent / "config" / "monitor.yaml"
@@ -1317,12 +1349,16 @@ def main(args=None, node_class=None) -> int:
     node = None
     executor = map_executor = map_thread = None
     code = 0
+    interrupted = False
     try:
         try:
             _check_params_files(argv)
             rclpy.init(args=argv)
             node = (node_class or GearLossMonitor)()
-        except (KeyboardInterrupt, ExternalShutdownException):
+        except KeyboardInterrupt:
+            interrupted = True
+            return 0
+        except ExternalShutdownException:
             return 0
         except RecursionError:
             print(f"{NODE_NAME}: error: configuration nested too deeply (transmission_file "
@@ -1338,10 +1374,14 @@ def main(args=None, node_class=None) -> int:
         map_thread.start()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        _spin(executor, node.get_logger())
-    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = _spin(executor, node.get_logger())
+    except KeyboardInterrupt:
+        interrupted = True
+    except ExternalShutdownException:
         pass
     finally:
+        if interrupted:
+            _wait_for_signal_shutdown(rclpy.get_default_context())
         for ex in (executor, map_executor):
             if ex is not None:
                 ex.shutdown(timeout_sec=5.0)
