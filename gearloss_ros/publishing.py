@@ -1,5 +1,6 @@
-"""What the processes that publish recorded or bridged inputs (``gearloss-replay``,
-``gearloss-can``) share."""
+"""Publishing helpers: what the processes that publish recorded or bridged inputs
+(``gearloss-replay``, ``gearloss-can``) share, and the live node's serializer of its losses
+(:class:`LossSerializer`)."""
 
 from __future__ import annotations
 
@@ -30,9 +31,10 @@ class LossSerializer:
     elements, frame) are written with one :func:`gearloss_ros.cdr_columns.serialize` call — the
     analyzer's serializer, from the same field mapping
     (:func:`gearloss_ros.loss_message.sample_columns`) — instead of one Python message filled
-    and converted per sample (~0.3 ms each). Built by :meth:`create` only if the bytes are those
-    rclpy writes for the installed ``gearloss_msgs`` (checked on a probe message); otherwise
-    the node fills messages (:func:`gearloss_ros.loss_message.assign`).
+    and converted per sample (~0.3 ms each). Built by :meth:`create` only if rclpy decodes its bytes
+    as the message filled from the same fields, for the installed ``gearloss_msgs`` (checked on
+    a probe message); otherwise the node fills messages
+    (:func:`gearloss_ros.loss_message.assign`).
     """
 
     def __init__(self, typestore, msgtype: str):
@@ -40,8 +42,8 @@ class LossSerializer:
 
     @classmethod
     def create(cls, msg_class, factory) -> tuple[LossSerializer | None, str]:
-        """(serializer, '') if the ``bags`` extra (rosbags) is installed and its bytes equal
-        rclpy's serialization of ``msg_class`` (``factory``: the message classes by name, as
+        """(serializer, '') if the ``bags`` extra (rosbags) is installed and rclpy decodes its
+        bytes as ``msg_class`` filled from the same fields (``factory``: the message classes by name, as
         :func:`gearloss_ros.loss_message.fill` takes them); else (None, why not)."""
         from rclpy.serialization import deserialize_message
 
