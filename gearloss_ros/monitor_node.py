@@ -52,8 +52,12 @@ Policies (see docs/guide_node.rst):
   up to the same magnitude as drive torques.
 * Batches: each callback also takes the samples waiting in the subscription's queue (up to
   ``DRAIN_MAX``), evaluates all of them in one vectorised call (validity verdict, then the
-  evaluator) and answers them in order, reusing one message object; their stamps show the
-  source's period even when the node falls behind. If the vectorised call raises, each sample
+  evaluator) and answers them in order; their stamps show the source's period even when the
+  node falls behind. Consecutive computed samples of one layout (status, evaluator, open shift
+  elements) are published as CDR bytes from one serialization
+  (:class:`gearloss_ros.publishing.LossSerializer`: the analyzer's serializer, used only if its
+  bytes are rclpy's for the installed gearloss_msgs); a single sample, and every invalid one,
+  is written into one reused message. If the vectorised call raises, each sample
   is evaluated alone, so that one bad sample gets the error and the others their losses. The
   ``rate`` diagnostic reports the input rate by arrivals and by stamps and the estimated share
   of dropped samples (:func:`estimate_drops`): WARN above 1 %, ERROR above 10 %.
@@ -115,6 +119,7 @@ except ModuleNotFoundError as _missing:
 
 from . import loss_message
 from .loss_message import STATUS_ERROR, STATUS_INVALID_INPUT
+from .publishing import LossSerializer
 from .node_inputs import DEFAULT_TORQUE_TIMEOUT_S, TYPE_PARAMETERS, NodeInputs
 
 NODE_NAME = "gearloss_monitor"
@@ -256,11 +261,46 @@ class _Counters:
         self.max_iterations = 0
         self.max_residual = 0.0
         self.solve_times: list[float] = []   # per-sample time of each vectorised evaluation, s
+        self.process_times: list[float] = []   # per-sample time of each callback (take to publish)
+        self.process_cpu_times: list[float] = []   # ... CPU time of this thread (load-independent)
         self.solved = 0             # samples evaluated (valid inputs)
         self.by_evaluator: dict[str, int] = {}   # losses published, by the evaluator that answered
         self.stamps: list[int] = []
         self.last_error = ""
         self.started = time.monotonic()
+
+
+class _Computed:
+    """A sample with a loss: row ``row`` of a series' :class:`SampleLosses` ``result`` and its
+    :func:`~gearloss_ros.loss_message.sample_columns`, with its status (the validity verdict's:
+    "ok", or e.g. computed at the default oil temperature)."""
+
+    __slots__ = ("result", "columns", "row", "status", "code", "evaluator", "opened")
+
+    def __init__(self, result, columns: dict, row: int, reason: str, code: int):
+        self.result, self.columns, self.row = result, columns, row
+        if code == Status.OK:
+            fw = result.freewheeling is not None and bool(result.freewheeling[row])
+            reason = loss_message.FREEWHEELING if fw else "ok"
+        self.status, self.code = reason, int(code)
+        self.evaluator = str(result.evaluator[row])
+        self.opened = tuple(np.flatnonzero(~np.isnan(result.element_slip[row])).tolist())
+
+    def same_layout(self, other: _Computed, msg, other_msg) -> bool:
+        """Whether this sample's message and ``other``'s are serialized together (one series,
+        the same strings and open shift elements)."""
+        return (self.columns is other.columns and self.status == other.status
+                and self.code == other.code and self.evaluator == other.evaluator
+                and self.opened == other.opened
+                and msg.header.frame_id == other_msg.header.frame_id)
+
+    def fields(self, scope: str) -> dict:
+        """The sample's GearTrainLoss fields as :func:`~gearloss_ros.loss_message.batch_fields`
+        gives them (the filled-message path)."""
+        out = loss_message.batch_fields(
+            loss_message.batch_columns(self.result, scope, self.columns), self.row)
+        out["status"], out["status_code"] = self.status, self.code
+        return out
 
 
 class GearLossMonitor(Node):
@@ -394,6 +434,11 @@ class GearLossMonitor(Node):
         self._health_pub = self._publisher(HealthResidual, "health_residual", LOSSES_QOS)
         self._diag_pub = self._publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
         self._loss_msg = GearTrainLoss()   # reused for every sample (published = serialised)
+        # computed samples are published as CDR bytes, a batch's in one serialization (the
+        # analyzer's); messages filled one by one if that serializer is not rclpy's
+        self._serializer, why = LossSerializer.create(GearTrainLoss, _MSG_CLASSES.__getitem__)
+        if self._serializer is None:
+            self.get_logger().info(f"losses published as filled messages ({why})")
 
     def _publisher(self, msg_type, topic: str, qos: QoSProfile):
         return self.create_publisher(msg_type, topic, qos)
@@ -610,6 +655,7 @@ class GearLossMonitor(Node):
         # Take the samples waiting behind this one too: they are answered in order with one
         # vectorised evaluation, and their stamps show the source's period (overload estimate)
         # even when the node falls behind.
+        t0, cpu0 = time.perf_counter(), time.thread_time()
         batch = [msg]
         sub = self._shaft_sub
         while len(batch) < DRAIN_MAX:
@@ -619,6 +665,11 @@ class GearLossMonitor(Node):
                 break
             batch.append(taken[0])
         self._answer(batch)
+        # per-sample time of the node's own work on the batch (checks, evaluation, messages,
+        # publishing; not the executor's wait): the ``rate`` diagnostic's processing time
+        c = self._counters
+        c.process_times.append((time.perf_counter() - t0) / len(batch))
+        c.process_cpu_times.append((time.thread_time() - cpu0) / len(batch))
 
     def _answer(self, batch: list) -> None:
         """GearTrainLoss of every shaft sample of a batch, published in order: the node's own
@@ -657,8 +708,20 @@ class GearLossMonitor(Node):
             samples = [(m, f if f is not None else answers.get(i) or self._invalid(
                 gear, "internal error: sample not evaluated", STATUS_ERROR))
                 for i, (m, f) in enumerate(samples)]
+        run: list = []   # consecutive computed samples of one series and byte layout
         for msg, fields in samples:
+            if isinstance(fields, _Computed):
+                if run and not fields.same_layout(run[-1][1], msg, run[-1][0]):
+                    self._publish_computed(run)
+                    run = []
+                run.append((msg, fields))
+                continue
+            if run:
+                self._publish_computed(run)
+                run = []
             self._publish_loss(msg, fields)
+        if run:
+            self._publish_computed(run)
 
     def _check_sample(self, msg: JointState, gear: int, checked: list, index: int):
         """The node's own checks of one sample: invalid fields, or None after appending
@@ -695,11 +758,42 @@ class GearLossMonitor(Node):
         if fields["valid"]:
             c.valid += 1
 
-    def _callback_error(self, exc: BaseException) -> None:
+    def _publish_computed(self, run: list) -> None:
+        """Publish the GearTrainLoss of computed samples ``[(JointState, _Computed)]`` that share
+        one series and byte layout: serialized together (:class:`LossSerializer`), published as
+        CDR bytes in order (a single one is filled as a message: cheaper for one). If the
+        serialization raises, each is published as a filled message."""
+        c = self._counters
+        first = run[0][1]
+        if len(run) == 1:   # one message: filling it costs less than laying out its bytes
+            msg, f = run[0]
+            self._publish_loss(msg, f.fields(self._model.scope))
+            return
+        try:
+            cols = loss_message.take_columns(first.columns, np.array([f.row for _, f in run]),
+                                             len(first.result), first.opened)
+            cols.update(status=first.status, status_code=first.code, evaluator=first.evaluator)
+            cols["header"] = {"stamp": {
+                "sec": np.array([m.header.stamp.sec for m, _ in run], dtype=np.int32),
+                "nanosec": np.array([m.header.stamp.nanosec for m, _ in run], dtype=np.uint32)},
+                "frame_id": run[0][0].header.frame_id}
+            datas = self._serializer.serialize(cols, len(run))
+        except Exception as exc:  # noqa: BLE001  safety net: the samples are still answered
+            self._callback_error(exc, "serialization failed")
+            for msg, f in run:
+                self._publish_loss(msg, f.fields(self._model.scope))
+            return
+        for data in datas:
+            self._losses_pub.publish(data)
+        self._last_status = first.status
+        c.published += len(run)
+        c.valid += len(run)
+
+    def _callback_error(self, exc: BaseException, what: str = "sample skipped") -> None:
         c = self._counters
         c.callback_errors += 1
         c.last_error = f"{type(exc).__name__}: {exc}"[:300]
-        self.get_logger().error(f"sample skipped: {c.last_error}", throttle_duration_sec=5.0)
+        self.get_logger().error(f"{what}: {c.last_error}", throttle_duration_sec=5.0)
 
     def _internal_error(self, exc: BaseException) -> dict:
         """Fields of a sample whose computation raised unexpectedly (counted, logged)."""
@@ -785,13 +879,17 @@ class GearLossMonitor(Node):
                 if not converged[q_res]:
                     answers[i] = self._not_converged(res, q_res, gear)
                     continue
-                fields = loss_message.batch_fields(cols, q_res)
-                if codes[j] != Status.OK:   # e.g. computed at the default oil temperature
-                    fields["status"], fields["status_code"] = reasons[j], codes[j]
+                if self._serializer is not None:
+                    fields = _Computed(res, cols, q_res, reasons[j], codes[j])
+                    evaluator, total = fields.evaluator, float(cols["total_loss"][q_res])
+                else:
+                    fields = loss_message.batch_fields(cols, q_res)
+                    if codes[j] != Status.OK:   # e.g. computed at the default oil temperature
+                        fields["status"], fields["status_code"] = reasons[j], codes[j]
+                    evaluator, total = fields["evaluator"], fields["total_loss"]
                 answers[i] = fields
-                c.by_evaluator[fields["evaluator"]] = c.by_evaluator.get(fields["evaluator"],
-                                                                         0) + 1
-                health.append((msgs[i], speeds[j], torques[j], fields["total_loss"]))
+                c.by_evaluator[evaluator] = c.by_evaluator.get(evaluator, 0) + 1
+                health.append((msgs[i], speeds[j], torques[j], total))
             if converged.any():
                 its = res.iterations[converged]
                 self._last_iterations = int(its[-1])
@@ -803,7 +901,9 @@ class GearLossMonitor(Node):
 
     def _solve(self, gear: int, speeds, torques, temps) -> list:
         """One vectorised evaluation of valid samples of one gear with the node's evaluator:
-        ``[(positions, (SampleLosses, batch_columns), None)]``. If it raises, each sample is
+        ``[(positions, (SampleLosses, columns), None)]`` (columns:
+        :func:`~gearloss_ros.loss_message.sample_columns` if the losses are published serialized,
+        else :func:`~gearloss_ros.loss_message.batch_columns`). If it raises, each sample is
         evaluated alone, so that one bad sample does not take the others; a failing one is
         ``(positions, None, exception)``."""
         c = self._counters
@@ -828,6 +928,8 @@ class GearLossMonitor(Node):
     def _evaluate_series(self, gear: int, speeds, torques, temps):
         res = self._evaluator.evaluate(np.full(speeds.size, gear), speeds, torques, temps)
         res.min_power_for_efficiency = self._base_limits.min_power_for_efficiency
+        if self._serializer is not None:   # columns (arrays) for the batch's serialization
+            return res, loss_message.sample_columns(res, scope=self._model.scope)
         return res, loss_message.batch_columns(res, self._model.scope)
 
     def _not_converged(self, res, q: int, gear: int) -> dict:
@@ -979,6 +1081,9 @@ class GearLossMonitor(Node):
         in_rate, out_rate = c.samples / elapsed, c.published / elapsed
         med = statistics.median(c.solve_times) if c.solve_times else math.nan
         worst = max(c.solve_times) if c.solve_times else math.nan
+        proc = statistics.median(c.process_times) if c.process_times else math.nan
+        proc_worst = max(c.process_times) if c.process_times else math.nan
+        proc_cpu = statistics.median(c.process_cpu_times) if c.process_cpu_times else math.nan
         load = in_rate * med if c.solve_times else 0.0
         est = estimate_drops(c.stamps, self._previous_window_stamp)
         if c.stamps:
@@ -1008,6 +1113,9 @@ class GearLossMonitor(Node):
             ("input pauses", est["pauses"]),
             ("solve time median ms", f"{med * 1e3:.3f}"),
             ("solve time max ms", f"{worst * 1e3:.3f}"),
+            ("processing time median ms", f"{proc * 1e3:.3f}"),
+            ("processing time max ms", f"{proc_worst * 1e3:.3f}"),
+            ("processing cpu time median ms", f"{proc_cpu * 1e3:.3f}"),
             ("solver load", f"{load:.3f}"), ("window s", f"{elapsed:.3f}")])
 
         det = self._health
@@ -1169,20 +1277,43 @@ def _check_params_files(argv) -> None:
                 raise ValueError(f"--params-file {path}: {exc.strerror or exc}") from None
 
 
-def _spin(executor, logger=None) -> None:
+def _spin(executor, logger=None) -> bool:
     """Spin until shutdown; an exception out of the executor is logged and spinning resumes
-    (callbacks are guarded; this is the last net)."""
+    (callbacks are guarded; this is the last net). True if a signal (SIGINT: KeyboardInterrupt)
+    ended it."""
     while True:
         try:
             executor.spin()
-            return
-        except (KeyboardInterrupt, ExternalShutdownException):
-            return
+            return False
+        except KeyboardInterrupt:
+            return True
+        except ExternalShutdownException:
+            return False
         except Exception as exc:  # noqa: BLE001
             if not executor.context.ok():
-                return
+                return False
             if logger is not None:
                 logger.error(f"executor: {_one_line(exc)}", throttle_duration_sec=5.0)
+
+
+#: longest wait, after a signal, for rclpy's signal thread to have shut the context down, s
+SIGNAL_SHUTDOWN_WAIT_S = 2.0
+
+
+def _wait_for_signal_shutdown(context, timeout_s: float = SIGNAL_SHUTDOWN_WAIT_S) -> None:
+    """After SIGINT, wait until rclpy's own signal handling has finished before anything is
+    torn down.
+
+    rclpy's C signal handler first chains to Python's (the KeyboardInterrupt in this thread),
+    then wakes its signal thread, which triggers the executors' SIGINT guard conditions (a
+    lock-free walk of a global list) and then shuts the contexts down. Destroying an executor
+    unregisters and destroys its guard condition (freeing that list) and destroying a node
+    finalizes rcl entities: done while the signal thread is still walking the list or shutting
+    the context down, this crashed the process (SIGSEGV at exit after SIGINT, seen on a loaded
+    machine, where that thread runs late). The context being shut down is its last step."""
+    deadline = time.monotonic() + timeout_s
+    while context.ok() and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 PARAMETERS_FILE = Path(__file__).resolve().parent / "config" / "monitor.yaml"
@@ -1218,12 +1349,16 @@ def main(args=None, node_class=None) -> int:
     node = None
     executor = map_executor = map_thread = None
     code = 0
+    interrupted = False
     try:
         try:
             _check_params_files(argv)
             rclpy.init(args=argv)
             node = (node_class or GearLossMonitor)()
-        except (KeyboardInterrupt, ExternalShutdownException):
+        except KeyboardInterrupt:
+            interrupted = True
+            return 0
+        except ExternalShutdownException:
             return 0
         except RecursionError:
             print(f"{NODE_NAME}: error: configuration nested too deeply (transmission_file "
@@ -1239,10 +1374,14 @@ def main(args=None, node_class=None) -> int:
         map_thread.start()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        _spin(executor, node.get_logger())
-    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = _spin(executor, node.get_logger())
+    except KeyboardInterrupt:
+        interrupted = True
+    except ExternalShutdownException:
         pass
     finally:
+        if interrupted:
+            _wait_for_signal_shutdown(rclpy.get_default_context())
         for ex in (executor, map_executor):
             if ex is not None:
                 ex.shutdown(timeout_sec=5.0)
