@@ -22,7 +22,7 @@ Sources of the equations (see bags/README.md for the full list and the parameter
   Fundamentals" (McGraw-Hill 1988), Ch. 13 (engine friction); torque = -(tfmep + p_pump) V_d / (4 pi)
   for a four-stroke engine (Heywood Ch. 2, definition of mean effective pressure).
 * ATF viscosity-temperature: Walther / ASTM D341 through the paper's two points (30.6 cSt at 40 degC,
-  8.0 cSt at 90 degC), as gearloss_core.lubricant does.
+  8.0 cSt at 90 degC), as gearloss_core.gearbox.lubricant does.
 * Oil temperature: lumped-capacitance (first-order) energy balance C dT/dt = sum(Q_in) - sum(Q_out)
   (e.g. Incropera & DeWitt, "Fundamentals of Heat and Mass Transfer", Sec. 5.1, lumped capacitance).
 
@@ -47,13 +47,13 @@ RPM = 60.0 / (2.0 * math.pi)  # rad/s -> rpm
 def gear_ratios() -> tuple[dict[int, float], str]:
     """Ratios input/output per gear and where they came from.
 
-    Uses ``gearloss_core.powerflow.GearTrain(load_transmission(), gear).ratio`` when it is importable and
+    Uses ``gearloss_core.evaluation.powerflow.GearTrain(load_transmission(), gear).ratio`` when it is importable and
     agrees with the published table; the values are rounded to the table's 4 decimals, so the generated
     bags are identical whichever source was used.
     """
     try:
-        from gearloss_core.powerflow import GearTrain
-        from gearloss_core.transmission import load_transmission
+        from gearloss_core.evaluation.powerflow import GearTrain
+        from gearloss_core.gearbox.transmission import load_transmission
 
         t = load_transmission()
         core = {g: round(float(GearTrain(t, g).ratio), 4) for g in TABLE_RATIOS}
@@ -61,7 +61,7 @@ def gear_ratios() -> tuple[dict[int, float], str]:
         return dict(TABLE_RATIOS), f"table (published 8HP70 ratios); gearloss_core unavailable: {type(exc).__name__}"
     if core != TABLE_RATIOS:
         raise RuntimeError(f"gearloss_core ratios {core} disagree with the published table {TABLE_RATIOS}")
-    return core, "gearloss_core.powerflow.GearTrain(load_transmission(), gear).ratio, rounded to 4 decimals"
+    return core, "gearloss_core.evaluation.powerflow.GearTrain(load_transmission(), gear).ratio, rounded to 4 decimals"
 
 
 @dataclass(frozen=True)

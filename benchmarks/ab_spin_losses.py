@@ -55,8 +55,8 @@ def child(table_path: str, repeat: int, cpu_clock: bool = False) -> dict:
 
     from gearloss_core.chain import TransmissionModel
     from gearloss_core.units import RPM
-    from gearloss_core.evaluators import TableEvaluator
-    from gearloss_core.losstable import LossTable
+    from gearloss_core.evaluation.evaluators import TableEvaluator
+    from gearloss_core.evaluation.losstable import LossTable
 
     model = TransmissionModel(None, "ehl")  # exact, defaults (scope total)
     exact = model.evaluator

@@ -38,7 +38,7 @@ sys.path.insert(0, str(HERE))
 from naive_loop import mesh_loss_loop  # noqa: E402
 from time_solver import median_time  # noqa: E402
 
-from gearloss_core import tablecache  # noqa: E402
+from gearloss_core.evaluation import tablecache  # noqa: E402
 from gearloss_core.chain import TransmissionModel  # noqa: E402
 
 RPM = math.pi / 30
@@ -166,7 +166,7 @@ def main() -> int:
           "(numpy functions called on scalars)")
     res = model.solve(5, np.linspace(1000, 4000, 16) * RPM, np.linspace(100, 400, 16))
     meshes = [(st, m) for st in model.transmission.stages for m in st.meshes]
-    from gearloss_core.lossmodel import MeshOperatingState
+    from gearloss_core.losses.lossmodel import MeshOperatingState
 
     states = []
     for st, mesh in meshes:

@@ -1,6 +1,6 @@
 """A straightforward per-contact-point loop of the default mesh loss (paper Eqs. 14, 16).
 
-The baseline of the vectorised implementation in ``gearloss_core.models``: the same physics
+The baseline of the vectorised implementation in ``gearloss_core.losses.models``: the same physics
 functions, called with Python floats for one contact segment at a time, one operating point at a
 time. Used by ``benchmarks/bench_core.py`` (speed-up) and by ``tests/test_vectorised_vs_loop.py``
 (same numbers). Not part of the package.
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
-from gearloss_core import ehl
-from gearloss_core import friction as fr
-from gearloss_core.models import _e_prime, _grid
+from gearloss_core.physics import ehl
+from gearloss_core.physics import friction as fr
+from gearloss_core.losses.models import _e_prime, _grid
 
 
 def mesh_loss_loop(model, mesh, omega_a: float, tangential_force: float, oil_c: float):

@@ -1,6 +1,6 @@
 """Sphinx configuration of the gearloss documentation (``make docs``; CI builds it with -W).
 
-The validation table is generated at build time from :func:`gearloss_core.validation.validate`
+The validation table is generated at build time from :func:`gearloss_core.analysis.validation.validate`
 (the same computation ``gearloss validate`` prints) into ``_generated/validation_table.rst``.
 """
 
@@ -52,7 +52,7 @@ def _rst_table(header, rows) -> str:
 
 def write_validation_table(app=None) -> None:
     """``_generated/validation_table.rst``: every row ``gearloss validate`` prints."""
-    from gearloss_core.validation import validate
+    from gearloss_core.analysis.validation import validate
 
     rep = validate()
     rows = []

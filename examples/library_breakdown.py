@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.exports import write_mat, write_vtlm
+from gearloss_core.analysis.exports import write_mat, write_vtlm
 
 RPM = 2 * math.pi / 60
 

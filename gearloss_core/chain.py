@@ -1,17 +1,17 @@
 """``TransmissionModel``: the thin object that composes a transmission, a loss model and an
 evaluator (in the manner of pvlib's ModelChain).
 
-The exact evaluator (:class:`~gearloss_core.evaluators.ExactEvaluator`) caches one
-:class:`~gearloss_core.powerflow.GearTrain` per gear (kinematics and the inverted torque balance
+The exact evaluator (:class:`~gearloss_core.evaluation.evaluators.ExactEvaluator`) caches one
+:class:`~gearloss_core.evaluation.powerflow.GearTrain` per gear (kinematics and the inverted torque balance
 are computed once per transmission and gear, not per sample); the table evaluator
-(:class:`~gearloss_core.evaluators.TableEvaluator`) interpolates a cached loss table and falls
+(:class:`~gearloss_core.evaluation.evaluators.TableEvaluator`) interpolates a cached loss table and falls
 back to the exact one. The facade offers the ways the product uses the core: one operating
 point (always exact), a map over speed × torque, and a time series of samples with changing
 gears (a drive cycle), each vectorised.
 
-Every call applies the validity contract of :mod:`gearloss_core.validity` with the model's
+Every call applies the validity contract of :mod:`gearloss_core.gearbox.validity` with the model's
 :attr:`TransmissionModel.limits`: a scalar call with bad input raises
-:class:`~gearloss_core.validity.OperatingPointError`; an array call gives NaN results, a per-point
+:class:`~gearloss_core.gearbox.validity.OperatingPointError`; an array call gives NaN results, a per-point
 ``status`` and ``reason`` for the bad points and computes the others as if they were alone.
 """
 
@@ -23,14 +23,14 @@ from typing import Callable
 
 import numpy as np
 
-from .evaluators import EXACT, TABLE, ExactEvaluator, SampleLosses, TableEvaluator
-from .lossmodel import LossModel
-from .registry import DEFAULT_LOSS_MODEL, get_loss_model
-from .powerflow import (DEFAULT_LOSS_ALLOCATION, DEFAULT_MAX_ITERATIONS,
+from .evaluation.evaluators import EXACT, TABLE, ExactEvaluator, SampleLosses, TableEvaluator
+from .losses.lossmodel import LossModel
+from .losses.registry import DEFAULT_LOSS_MODEL, get_loss_model
+from .evaluation.powerflow import (DEFAULT_LOSS_ALLOCATION, DEFAULT_MAX_ITERATIONS,
                         DEFAULT_TORQUE_TOLERANCE, LOSS_ALLOCATIONS, GearTrain, PowerFlowResult)
-from .spinloss import DEFAULT_SCOPE, SCOPES, SpinLossModel
-from .transmission import Transmission, TransmissionError, gear_label, load_transmission
-from .validity import (EXCLUDED, NOT_CONVERGED, OK_TEXT, OperatingLimits, OperatingPointError,
+from .losses.spinloss import DEFAULT_SCOPE, SCOPES, SpinLossModel
+from .gearbox.transmission import Transmission, TransmissionError, gear_label, load_transmission
+from .gearbox.validity import (EXCLUDED, NOT_CONVERGED, OK_TEXT, OperatingLimits, OperatingPointError,
                        Status, check_samples, point_error)
 
 #: Evaluator names of :class:`TransmissionModel`.
@@ -49,7 +49,7 @@ class TransmissionModel:
         default is the calibrated published-physics model, ``"none"`` is lossless.
     loss_allocation : {"paper", "carrier"}
         How mesh losses become loss torques: the paper's Eq. 11 or a couple in the carrier
-        frame of the stage (see :mod:`gearloss_core.powerflow`).
+        frame of the stage (see :mod:`gearloss_core.evaluation.powerflow`).
     scope : {"total", "load-dependent"}, default "total"
         ``"total"`` adds the load-independent losses (open-clutch and brake drag, bearing
         no-load drag, seals; from the transmission file's drag data) to the load-dependent mesh
@@ -57,11 +57,11 @@ class TransmissionModel:
         calibration use it).
     spin_loss_model : SpinLossModel, optional
         The load-independent model for ``scope="total"``; default
-        :class:`~gearloss_core.spinloss.SpinLossModel` with the loss model's lubricant.
+        :class:`~gearloss_core.losses.spinloss.SpinLossModel` with the loss model's lubricant.
     evaluator : {"exact", "table"}, default "exact"
         How :meth:`evaluate` and :meth:`loss_map` get losses: the converged power flow, or the
-        cached loss table (:mod:`gearloss_core.losstable`; built on first use for the standard
-        configuration, see :func:`gearloss_core.tablecache.get_table`) with the exact solver
+        cached loss table (:mod:`gearloss_core.evaluation.losstable`; built on first use for the standard
+        configuration, see :func:`gearloss_core.evaluation.tablecache.get_table`) with the exact solver
         outside its domain. :meth:`solve` is always exact.
     cache_dir : path, optional
         Directory of the table cache (default ``$GEARLOSS_CACHE_DIR`` or
@@ -118,7 +118,7 @@ class TransmissionModel:
     def evaluator(self) -> ExactEvaluator | TableEvaluator:
         """The evaluator of :meth:`evaluate` (the table is loaded or built on first use)."""
         if self._evaluator is None:
-            from .tablecache import get_table
+            from .evaluation.tablecache import get_table
 
             self._evaluator = TableEvaluator(self.exact, get_table(self, directory=self.cache_dir))
         return self._evaluator
@@ -146,7 +146,7 @@ class TransmissionModel:
         oil_temperature_c : float or array_like
             Oil temperature, °C.
         raise_on_nonconvergence : bool, optional
-            Default: raise :class:`~gearloss_core.powerflow.ConvergenceError` for a scalar call;
+            Default: raise :class:`~gearloss_core.evaluation.powerflow.ConvergenceError` for a scalar call;
             for an array call flag the point (``converged`` False, status NOT_CONVERGED).
 
         Returns
@@ -233,7 +233,7 @@ class TransmissionModel:
                  valid=None) -> SampleLosses:
         """Per-component losses of a sample series (gears, input speeds rad/s, input torques
         N·m, oil temperatures °C; arrays or scalars) with the model's evaluator; see
-        :class:`~gearloss_core.evaluators.SampleLosses`."""
+        :class:`~gearloss_core.evaluation.evaluators.SampleLosses`."""
         return self.evaluator.evaluate(gears, input_speeds, input_torques, oil_temperatures_c,
                                        valid)
 
@@ -244,7 +244,7 @@ class TransmissionModel:
                       shifting=None) -> "SampleSolution":
         """Losses of a time series of samples whose gear changes (a drive cycle).
 
-        Each sample gets the verdict of :func:`gearloss_core.validity.check_samples` (limits,
+        Each sample gets the verdict of :func:`gearloss_core.gearbox.validity.check_samples` (limits,
         neutral, shift in progress, unknown gear, temperature); samples with ``valid`` False
         (the caller's own checks) are excluded too. Valid samples are grouped by gear and each
         group is solved vectorised, in blocks of ``chunk`` points (all at once if None); the

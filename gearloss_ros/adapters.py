@@ -48,7 +48,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from gearloss_core.validity import joint_missing, joint_without_data
+from gearloss_core.gearbox.validity import joint_missing, joint_without_data
 
 #: type names as ROS 2 writes them (``pkg/msg/Name``)
 JOINT_STATE = "sensor_msgs/msg/JointState"

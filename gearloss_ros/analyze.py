@@ -25,9 +25,9 @@ this one serializes and writes the bag, when a core is free for it; an error the
 run like any other.
 
 Validity — the node's rules, with the same parameters and defaults
-(:mod:`gearloss_core.validity`): the same checks in the same order, the same status codes and
+(:mod:`gearloss_core.gearbox.validity`): the same checks in the same order, the same status codes and
 texts; the gear and oil-temperature timeouts (``--gear-timeout-s``, ``--oil-temperature-timeout-s``,
-defaults :class:`~gearloss_core.validity.Timeouts`), the operating limits of the transmission file
+defaults :class:`~gearloss_core.gearbox.validity.Timeouts`), the operating limits of the transmission file
 and the lubricant (options narrow them), ``--default-oil-temp-c`` as the node's
 ``use_default_oil_temperature``. Pairing ("latest value", as the node): for a shaft sample at
 time t, the gear state and oil temperature are those of the message with the latest header stamp
@@ -76,13 +76,13 @@ from pathlib import Path
 
 import numpy as np
 
-from gearloss_core import health
+from gearloss_core.analysis import health
 from gearloss_core.chain import EVALUATORS
-from gearloss_core.evaluators import EXACT, TABLE, SampleLosses
+from gearloss_core.evaluation.evaluators import EXACT, TABLE, SampleLosses
 from gearloss_core.extras import MissingExtraError, missing_extra_message
 from gearloss_core.outputs import OutputError, atomic_output_dir, check_output_dir
-from gearloss_core.transmission import TransmissionError, gear_label
-from gearloss_core.validity import (RPM, OperatingLimits, Status, Timeouts, check_samples,
+from gearloss_core.gearbox.transmission import TransmissionError, gear_label
+from gearloss_core.gearbox.validity import (RPM, OperatingLimits, Status, Timeouts, check_samples,
                                      joint_without_data)
 
 from . import bagio, cdr_columns, csv_columns
@@ -351,7 +351,7 @@ def pair_inputs(inp: bagio.BagInputs, smp: Samples, model, sync: str = "stamp",
                 joint_name="input_shaft", limits=None, timeouts: Timeouts | None = None,
                 default_oil_temperature_c: float | None = None):
     """Per sample (in :class:`Samples` order): gear, shift flag, oil temperature and the node's
-    verdict (:func:`gearloss_core.validity.check_samples` with the same timeouts and limits).
+    verdict (:func:`gearloss_core.gearbox.validity.check_samples` with the same timeouts and limits).
 
     The gear state and oil temperature of a sample are those of the message with the latest
     header stamp <= the sample's stamp (``sync`` 'stamp'), or the last one received before the
@@ -407,9 +407,9 @@ def pair_inputs(inp: bagio.BagInputs, smp: Samples, model, sync: str = "stamp",
 def evaluate_samples(model, gears, speeds, torques, temps, valid, chunk=DEFAULT_CHUNK,
                      progress: Progress | None = None, evaluator: str | None = None):
     """Losses of the valid samples with the model's evaluator (``evaluator`` "table" or "exact"
-    overrides it): :class:`~gearloss_core.evaluators.TableEvaluator` (the loss table, the exact
+    overrides it): :class:`~gearloss_core.evaluation.evaluators.TableEvaluator` (the loss table, the exact
     solver outside its domain or when the model's parameters differ from the table's) or
-    :class:`~gearloss_core.evaluators.ExactEvaluator`. The samples are grouped by gear and
+    :class:`~gearloss_core.evaluation.evaluators.ExactEvaluator`. The samples are grouped by gear and
     evaluated in blocks of ``chunk`` points (bounds the exact solver's memory); points that do
     not converge keep their result with ``converged`` false (:func:`analyze` makes them invalid,
     as the node does). Returns (SampleLosses over all samples, unknown): ``unknown`` maps the
@@ -892,7 +892,7 @@ def loss_messages(res: SampleLosses, valid, status, code, gear, speed_in, torque
 def health_of(inp: bagio.BagInputs, smp: Samples, model_loss, valid,
               params: health.HealthParams | None):
     """The health detector over the samples in sync order (None without a measured output
-    shaft): the core's :class:`~gearloss_core.health.HealthDetector`, as the live node runs it."""
+    shaft): the core's :class:`~gearloss_core.analysis.health.HealthDetector`, as the live node runs it."""
     w_out, t_out = inp.out_speed[smp.order], inp.out_torque[smp.order]
     have = np.isfinite(w_out) & np.isfinite(t_out)
     if not have.any():

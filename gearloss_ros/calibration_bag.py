@@ -3,7 +3,7 @@
 temperature (:func:`gearloss_ros.analyze.pair_inputs`, the validity contract), then every
 ``every``-th valid sample with a measured output shaft becomes a data point whose measured loss
 is ``ω_in·T_in − ω_out·T_out``. Registered as a reader of
-:data:`gearloss_core.calibration.DATA_READERS` (the core never imports this package)."""
+:data:`gearloss_core.analysis.calibration.DATA_READERS` (the core never imports this package)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gearloss_core import calibration as cal
+from gearloss_core.analysis import calibration as cal
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.health import HealthParams
+from gearloss_core.analysis.health import HealthParams
 
 from . import analyze as an
 from . import bagio

@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from gearloss_core.lubricant import KELVIN
+from gearloss_core.gearbox.lubricant import KELVIN
 from gearloss_core.units import RPM
 
 from . import publishing

@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from gearloss_core import cli
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.transmission import parse_gear
+    from gearloss_core.gearbox.transmission import parse_gear
 
     from . import analyze as an
 

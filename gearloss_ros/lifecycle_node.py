@@ -36,7 +36,7 @@ import sys
 
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
-from gearloss_core.transmission import TransmissionError
+from gearloss_core.gearbox.transmission import TransmissionError
 
 from . import monitor_node
 from .monitor_node import NODE_NAME, GearLossMonitor

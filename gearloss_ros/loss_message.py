@@ -2,9 +2,9 @@
 
 One mapping serves both message implementations: the rclpy classes of the live node and the
 ``rosbags`` dataclasses of the offline analyzer (:func:`fill` builds either from the same dict).
-No physics here: values are copied from :class:`gearloss_core.powerflow.PowerFlowResult`
+No physics here: values are copied from :class:`gearloss_core.evaluation.powerflow.PowerFlowResult`
 (:func:`loss_fields`, one point) or, for a whole series at once (O(1) per sample), from the
-evaluators' :class:`gearloss_core.evaluators.SampleLosses`: as columns for the analyzer's bulk
+evaluators' :class:`gearloss_core.evaluation.evaluators.SampleLosses`: as columns for the analyzer's bulk
 serialization (:mod:`gearloss_ros.cdr_columns`; :func:`sample_columns`, :func:`invalid_columns`)
 and as per-sample fields for the live node's batches (:func:`batch_columns`, :func:`batch_fields`).
 """
@@ -17,8 +17,8 @@ from dataclasses import is_dataclass
 from typing import Any, Callable
 
 import numpy as np
-from gearloss_core.evaluators import EXACT  # GearTrainLoss.evaluator: "exact", "table" or ""
-from gearloss_core.validity import (NEUTRAL, NOT_CONVERGED, OIL_TEMPERATURE_NOT_FINITE,  # noqa: F401
+from gearloss_core.evaluation.evaluators import EXACT  # GearTrainLoss.evaluator: "exact", "table" or ""
+from gearloss_core.gearbox.validity import (NEUTRAL, NOT_CONVERGED, OIL_TEMPERATURE_NOT_FINITE,  # noqa: F401
                                     SHIFTING, SPEED_TORQUE_NOT_FINITE, Status,
                                     joint_missing, not_received, unknown_gear)
 
@@ -120,7 +120,7 @@ def _freewheeling(result, i: int) -> bool:
 
 def loss_fields(result, i: int) -> dict[str, Any]:
     """Fields of GearTrainLoss (without header) for point ``i`` of a PowerFlowResult (whose
-    ``efficiency`` follows the core's rule, :func:`gearloss_core.validity.efficiency`: NaN, not a
+    ``efficiency`` follows the core's rule, :func:`gearloss_core.gearbox.validity.efficiency`: NaN, not a
     number like -3e10 %, when the power is near zero or the loss exceeds it)."""
     a = _arrays(result)
     stages = []
@@ -260,7 +260,7 @@ def _mesh_columns(res, stage: str, kinds: tuple[str, ...]) -> dict[str, Any]:
 
 def sample_columns(res, *, scope: str) -> dict[str, Any]:
     """Fields of GearTrainLoss (without header) of every sample of a
-    :class:`gearloss_core.evaluators.SampleLosses` as columns: the mapping of
+    :class:`gearloss_core.evaluation.evaluators.SampleLosses` as columns: the mapping of
     :func:`loss_fields`, from the evaluators' arrays (each computed once). The element arrays
     (``open_element_*``) are (n, E) over ``layout.open_elements`` and ``open_elements`` is that
     tuple; ``status``, ``status_code`` and ``evaluator`` are left to the caller. Take a group of
@@ -352,7 +352,7 @@ def invalid_columns(gear, status: str, code: int, *, input_speed, input_torque, 
 
 def batch_columns(losses, scope: str, columns: dict[str, Any] | None = None) -> dict[str, Any]:
     """GearTrainLoss field values of every sample of a
-    :class:`gearloss_core.evaluators.SampleLosses` (the result of either evaluator) as lists
+    :class:`gearloss_core.evaluation.evaluators.SampleLosses` (the result of either evaluator) as lists
     over the samples; :func:`batch_fields` picks one sample's fields from them (O(1)).
 
     The mapping is :func:`sample_columns`, the analyzer's, turned into Python lists once per

@@ -15,13 +15,13 @@ Publishes (reliable)
   ``/diagnostics``     diagnostic_msgs/DiagnosticArray (absolute name, REP 107), one status per
                        concern: ``<node>: inputs``, ``<node>: solver``, ``<node>: rate``,
                        ``<node>: health`` (measured vs model loss: OK / WARN / ERROR and since
-                       when, from :class:`gearloss_core.health.HealthDetector`, the analyzer's)
+                       when, from :class:`gearloss_core.analysis.health.HealthDetector`, the analyzer's)
 Serves
   ``compute_loss_map`` gearloss_msgs/srv/ComputeLossMap
 
 All numbers come from the core's evaluators (parameter ``evaluator``: the cached loss table,
-:class:`gearloss_core.evaluators.TableEvaluator`, with the exact solver outside its domain; or
-the exact solver, :class:`gearloss_core.evaluators.ExactEvaluator`) of a
+:class:`gearloss_core.evaluation.evaluators.TableEvaluator`, with the exact solver outside its domain; or
+the exact solver, :class:`gearloss_core.evaluation.evaluators.ExactEvaluator`) of a
 :class:`gearloss_core.chain.TransmissionModel` built at start-up (configure), and are mapped to
 the message by :mod:`gearloss_ros.loss_message`; the node holds no physics. Each
 ``GearTrainLoss.evaluator`` says which evaluator answered.
@@ -29,7 +29,7 @@ the message by :mod:`gearloss_ros.loss_message`; the node holds no physics. Each
 Policies (see docs/guide_node.rst):
 
 * Validity: every sample gets the verdict of the core's contract
-  (:func:`gearloss_core.validity.check_samples`: the same checks, order, status codes and texts as
+  (:func:`gearloss_core.gearbox.validity.check_samples`: the same checks, order, status codes and texts as
   the offline analyzer), after the node's own checks of the header stamp (negative, unset, or more
   than ``gear_timeout_s`` ahead of the clock) and of the joint (name, velocity and effort present).
   The operating limits default to the transmission file's and the lubricant model's, which are
@@ -83,13 +83,15 @@ from pathlib import Path
 
 import numpy as np
 
-from gearloss_core import health, tablecache, validity
+from gearloss_core.analysis import health
+from gearloss_core.evaluation import tablecache
+from gearloss_core.gearbox import validity
 from gearloss_core.chain import EVALUATORS, TransmissionModel
-from gearloss_core.evaluators import EXACT, TABLE, TableEvaluator
-from gearloss_core.registry import DEFAULT_LOSS_MODEL
-from gearloss_core.powerflow import DEFAULT_LOSS_ALLOCATION
-from gearloss_core.transmission import TransmissionError, gear_label
-from gearloss_core.validity import OperatingLimits, Status, Timeouts
+from gearloss_core.evaluation.evaluators import EXACT, TABLE, TableEvaluator
+from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
+from gearloss_core.evaluation.powerflow import DEFAULT_LOSS_ALLOCATION
+from gearloss_core.gearbox.transmission import TransmissionError, gear_label
+from gearloss_core.gearbox.validity import OperatingLimits, Status, Timeouts
 
 try:  # the ROS 2 wheels and the gearloss_msgs build are an install step of their own
     import rclpy
@@ -124,7 +126,7 @@ from .node_inputs import DEFAULT_TORQUE_TIMEOUT_S, TYPE_PARAMETERS, NodeInputs
 
 NODE_NAME = "gearloss_monitor"
 
-#: Health detector parameters (gearloss_core.health.HealthParams): description, upper bound.
+#: Health detector parameters (gearloss_core.analysis.health.HealthParams): description, upper bound.
 HEALTH_PARAMETERS = {
     "torque_uncertainty_pct": ("1-sigma uncertainty of each torque sensor, % of reading.", 50.0),
     "torque_floor_nm": ("Absolute part of the torque uncertainty, N*m.", 1000.0),
@@ -184,7 +186,7 @@ OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.E
 def default_hardware_id(transmission_file: str | None) -> str:
     """The diagnostics' hardware_id when the parameter is empty: the transmission file's name
     without extension (``zf8hp70`` for the bundled 8-speed), an identifier as REP 107 means it."""
-    from gearloss_core.transmission import DEFAULT_TRANSMISSION
+    from gearloss_core.gearbox.transmission import DEFAULT_TRANSMISSION
 
     return Path(transmission_file or DEFAULT_TRANSMISSION).stem
 
@@ -330,7 +332,7 @@ class GearLossMonitor(Node):
         model_params = {}
         calibration_file = self.get_parameter("calibration_file").value
         if calibration_file:  # the loss model and its parameters from `gearloss calibrate --out`
-            from gearloss_core.calibration import model_parameters_from_calibration
+            from gearloss_core.analysis.calibration import model_parameters_from_calibration
 
             model_name, model_params = model_parameters_from_calibration(calibration_file)
         # One model for the live samples and one for the map service (own thread), both built now.
@@ -394,10 +396,10 @@ class GearLossMonitor(Node):
     def _load_evaluators(self, name: str) -> None:
         """The evaluators of the live samples and of the map service (each with its own
         model: the map service runs on its own thread). ``table``: the cached loss table of this
-        configuration (:func:`gearloss_core.tablecache.get_table`; built now if it is missing and
+        configuration (:func:`gearloss_core.evaluation.tablecache.get_table`; built now if it is missing and
         the configuration is the standard one), shared by both; outside its domain, and for
         every sample if there is no table, the exact solver answers
-        (:class:`gearloss_core.evaluators.TableEvaluator`)."""
+        (:class:`gearloss_core.evaluation.evaluators.TableEvaluator`)."""
         if name not in EVALUATORS:
             raise ValueError(f"unknown evaluator {name!r}; known: {', '.join(EVALUATORS)}")
         self._evaluator_name = name
@@ -828,7 +830,7 @@ class GearLossMonitor(Node):
     def _evaluate(self, checked: list, gear: int, gear_msg, temp_msg, msgs: list) -> dict:
         """GearTrainLoss fields of the checked samples ``(index, speed, torque)`` of a batch, by
         index: the core's validity verdict over the arrays
-        (:func:`gearloss_core.validity.check_samples`), one evaluation of all valid samples
+        (:func:`gearloss_core.gearbox.validity.check_samples`), one evaluation of all valid samples
         (:meth:`_solve`) and the fields of each from the result's arrays
         (:func:`gearloss_ros.loss_message.batch_fields`, O(1) per sample); no physics here."""
         cfg, c = self._cfg, self._counters

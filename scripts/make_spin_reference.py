@@ -39,8 +39,8 @@ import math
 
 import numpy as np
 
-from gearloss_core.spinloss import SpinLossModel
-from gearloss_core.transmission import load_transmission
+from gearloss_core.losses.spinloss import SpinLossModel
+from gearloss_core.gearbox.transmission import load_transmission
 
 RPM = math.pi / 30.0
 

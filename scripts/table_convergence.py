@@ -1,4 +1,4 @@
-"""Convergence study of the loss-table grid (gearloss_core.losstable): table vs exact solver at
+"""Convergence study of the loss-table grid (gearloss_core.evaluation.losstable): table vs exact solver at
 random points for a few gears, for a series of grids.
 
     .venv/bin/python scripts/table_convergence.py [--gears 1,5,-1] [--points 400]
@@ -26,7 +26,7 @@ interpolation bias does not average out over a cycle): with 16 × 16 × 9 the co
 excerpt) for the worst component, −0.15 % on the totals.
 
 These figures are for the interpolation in √|T_I|. Since the torque coordinate is ln |T_I|
-(gearloss_core.losstable: the √ coordinate's curvature bias), the same default grid gives, in
+(gearloss_core.evaluation.losstable: the √ coordinate's curvature bias), the same default grid gives, in
 scope "total" (the default configuration of tests/test_losstable.py): 2400 random points max
 0.99 % / p99 0.22 % (was 1.00 % / 0.35 %); worst bag component urban RS4 sun–planet sliding
 −0.39 % (was −0.63 %), highway 0.16 %, WLTC excerpt 0.21 %.
@@ -41,7 +41,7 @@ import time
 import numpy as np
 
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.losstable import ComponentLayout, LossTable, TableDomain, TableGrid
+from gearloss_core.evaluation.losstable import ComponentLayout, LossTable, TableDomain, TableGrid
 
 RPM = math.pi / 30.0
 

@@ -116,7 +116,7 @@ def ros_env(table_model, table_cache_dir) -> dict[str, str]:
     configuration is in the session's cache before any node starts, and every child finds it
     there (``GEARLOSS_CACHE_DIR``), so that no node process builds a table.
     """
-    from gearloss_core.tablecache import ENV_CACHE_DIR
+    from gearloss_core.evaluation.tablecache import ENV_CACHE_DIR
 
     mp = pytest.MonkeyPatch()
     for name in _REMOVED_ROS_VARS:

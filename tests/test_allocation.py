@@ -23,11 +23,11 @@ import pytest
 
 from gearloss_core import load_transmission
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.constant_efficiency import ConstantEfficiencyModel
-from gearloss_core.lossmodel import BearingOperatingState, MeshOperatingState
-from gearloss_core.registry import get_loss_model
-from gearloss_core.powerflow import ConvergenceError
-from gearloss_core.transmission import transmission_from_dict
+from gearloss_core.losses.constant_efficiency import ConstantEfficiencyModel
+from gearloss_core.losses.lossmodel import BearingOperatingState, MeshOperatingState
+from gearloss_core.losses.registry import get_loss_model
+from gearloss_core.evaluation.powerflow import ConvergenceError
+from gearloss_core.gearbox.transmission import transmission_from_dict
 from test_powerflow import simple_set
 
 RPM = math.pi / 30

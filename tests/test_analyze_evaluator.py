@@ -312,7 +312,7 @@ def test_named_range_gears_do_not_crash_the_analyzer(tmp_path):
         assert float(r["total_loss"]) == pytest.approx(float(ref.total_loss[0]), rel=1e-8)
     assert seen == {"1", "2", "3", "4"}
     # the table evaluator's gear check too (a mixed list made np.isin match nothing)
-    from gearloss_core.evaluators import TableEvaluator
+    from gearloss_core.evaluation.evaluators import TableEvaluator
 
     got = TableEvaluator(model.exact, None).evaluate([2, 2], [200.0, 300.0], [100.0, 50.0], 60.0)
     assert got.valid.all() and set(got.evaluator) == {"exact"}

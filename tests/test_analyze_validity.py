@@ -360,7 +360,7 @@ def test_gap_longer_than_the_limit_is_not_integrated(tmp_path, capsys):
 def test_node_rules_stale_gear_ranges_and_defaults(tmp_path, capsys):
     """Defect 10: the analyzer had no staleness timeout (an hour-old gear state was used) and no
     speed/torque/temperature ranges (1e300 rad/s was valid)."""
-    from gearloss_core.validity import Timeouts
+    from gearloss_core.gearbox.validity import Timeouts
 
     shaft = regular(100)
     shaft[10] = shaft[10][:3] + (1e300, T)

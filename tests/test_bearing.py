@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from gearloss_core import bearing as brg
-from gearloss_core.lubricant import PAPER_ATF
+from gearloss_core.physics import bearing as brg
+from gearloss_core.gearbox.lubricant import PAPER_ATF
 
 # paper Table 2, stage 2 bearing
 DI, DO, D, L, Z = 17.87e-3, 25.50e-3, 3.81e-3, 20.32e-3, 13

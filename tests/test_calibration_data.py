@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from gearloss_core import calibration as cal
+from gearloss_core.analysis import calibration as cal
 from gearloss_core.chain import TransmissionModel
 
 RPM = math.pi / 30
@@ -196,7 +196,7 @@ def test_bag_reader_takes_the_gears_of_the_given_transmission():
     are left out (with the 8-speed they are data)."""
     from pathlib import Path
 
-    from gearloss_core.transmission import load_transmission
+    from gearloss_core.gearbox.transmission import load_transmission
     from gearloss_ros import calibration_bag  # noqa: F401  (registers the reader)
 
     bag = Path(__file__).resolve().parents[1] / "bags" / "urban"

@@ -119,7 +119,7 @@ def spin_until(ex, pred, timeout):
 
 def check_against_core(valid, speed_rpm, torque, gear, temp):
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.registry import DEFAULT_LOSS_MODEL
+    from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
 
     r = TransmissionModel(None, DEFAULT_LOSS_MODEL).solve(gear, speed_rpm * 2 * math.pi / 60,
                                                           torque, oil_temperature_c=temp)

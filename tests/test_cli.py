@@ -75,8 +75,8 @@ def test_validate_command_json():
 
 
 def test_core_never_imports_ros_or_bag_libraries():
-    code = ("import sys, gearloss_core, gearloss_core.chain, gearloss_core.models, "
-            "gearloss_core.validation, gearloss_core.cli; gearloss_core.cli._load_extra_commands; "
+    code = ("import sys, gearloss_core, gearloss_core.chain, gearloss_core.losses.models, "
+            "gearloss_core.analysis.validation, gearloss_core.cli; gearloss_core.cli._load_extra_commands; "
             "bad = [m for m in ('rclpy', 'rosbags', 'mcap', 'gearloss_ros') if m in sys.modules]; "
             "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

@@ -113,7 +113,7 @@ def test_installed_executable_answers_over_dds(workspace, ros_env):
     from rclpy.context import Context
 
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.registry import DEFAULT_LOSS_MODEL
+    from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
     from test_monitor_node import Client, assert_fields_equal, expected_fields, msg_to_dict
 
     ns = "/colcon_ws"

@@ -1,4 +1,4 @@
-"""Tests of the contact discretization (gearloss_core.contact)."""
+"""Tests of the contact discretization (gearloss_core.physics.contact)."""
 
 import math
 import sys
@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gearloss_core.contact import (
+from gearloss_core.physics.contact import (
     DEFAULT_POSITIONS, DEFAULT_SEGMENTS, contact_grid, equivalent_radius,
     surface_velocities_per_omega,
 )
-from gearloss_core.geometry import mesh_geometry
-from gearloss_core.transmission import load_transmission
+from gearloss_core.gearbox.geometry import mesh_geometry
+from gearloss_core.gearbox.transmission import load_transmission
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_geometry import standard_pair  # noqa: E402

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.lossmodel import LossModel, MeshLoss
-from gearloss_core.transmission import TransmissionError, load_transmission
-from gearloss_core.validity import OperatingPointError, Status
+from gearloss_core.losses.lossmodel import LossModel, MeshLoss
+from gearloss_core.gearbox.transmission import TransmissionError, load_transmission
+from gearloss_core.gearbox.validity import OperatingPointError, Status
 
 RPM = math.pi / 30.0
 BUNDLED = resources.files("gearloss_core").joinpath("data", "zf8hp70.toml").read_text()

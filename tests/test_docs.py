@@ -23,7 +23,7 @@ def test_docs_build_without_warnings(tmp_path):
                  "transmission_file", "model", "ros_setup", "api", "development"):
         assert (tmp_path / "html" / f"{page}.html").is_file(), page
     # the validation table: one row per item of the report, generated at build time
-    from gearloss_core.validation import validate
+    from gearloss_core.analysis.validation import validate
 
     report = validate()
     html = (tmp_path / "html" / "model.html").read_text()

@@ -13,15 +13,15 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from gearloss_core import bearing as brg
-from gearloss_core import drag as dg
+from gearloss_core.physics import bearing as brg
+from gearloss_core.physics import drag as dg
 from gearloss_core import load_transmission
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.lubricant import PAPER_ATF
-from gearloss_core.powerflow import GearTrain
-from gearloss_core import spinloss
-from gearloss_core.spinloss import SpinLossModel
-from gearloss_core.transmission import TransmissionError, transmission_from_dict
+from gearloss_core.gearbox.lubricant import PAPER_ATF
+from gearloss_core.evaluation.powerflow import GearTrain
+from gearloss_core.losses import spinloss
+from gearloss_core.losses.spinloss import SpinLossModel
+from gearloss_core.gearbox.transmission import TransmissionError, transmission_from_dict
 
 RPM = math.pi / 30
 RI, RO, H, N = 0.065, 0.078, 0.15e-3, 8

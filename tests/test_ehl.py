@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gearloss_core import ehl
+from gearloss_core.physics import ehl
 
 E = 2.0 * 206e9 / (2 * (1 - 0.3 ** 2))  # E' of two steel bodies
 PT = dict(u_mean=5.0, load_per_length=2e5, radius=0.008, eta0=0.0065, alpha=1.2e-8, e_prime=E)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.exports import (RPM, VTLM_HEADER, ExportError, read_vtlm, vtlm_rows,
+from gearloss_core.analysis.exports import (RPM, VTLM_HEADER, ExportError, read_vtlm, vtlm_rows,
                                    write_mat, write_vtlm)
 
 SPEEDS = np.array([1000.0, 2500.0]) * RPM

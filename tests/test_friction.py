@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from gearloss_core import ehl
-from gearloss_core import friction as fr
+from gearloss_core.physics import ehl
+from gearloss_core.physics import friction as fr
 
 E = 206e9 / 0.91
 

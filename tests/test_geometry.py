@@ -1,4 +1,4 @@
-"""Tests of the involute mesh geometry (gearloss_core.geometry)."""
+"""Tests of the involute mesh geometry (gearloss_core.gearbox.geometry)."""
 
 import math
 from dataclasses import replace
@@ -6,10 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from gearloss_core.geometry import (
+from gearloss_core.gearbox.geometry import (
     mesh_geometry, mesh_transverse_geometry, transverse_radii_of_curvature,
 )
-from gearloss_core.transmission import Gear, Mesh, TransmissionError, load_transmission
+from gearloss_core.gearbox.transmission import Gear, Mesh, TransmissionError, load_transmission
 
 MM = 1e-3
 

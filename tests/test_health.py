@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gearloss_core import health
+from gearloss_core.analysis import health
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
 # the bundled degraded bag: bags/make_bags.py DEGRADED (stage RS2 +200 % from 60 s)

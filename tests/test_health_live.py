@@ -1,6 +1,6 @@
 """Health residual live vs offline: the node fed by the replayer publishes, per shaft sample, the
 same health residual and level as `gearloss analyze` of the same slice (both run
-gearloss_core.health.HealthDetector); on the degraded bag both trip, on its healthy twin neither.
+gearloss_core.analysis.health.HealthDetector); on the degraded bag both trip, on its healthy twin neither.
 
 Slices: cycle time 60-72 s of bags/highway_degraded (RS2 +200 % from 60 s; offline the detector
 reaches WARN at 68.0 s) and of bags/highway; replayed at rate 0.25 (the node answers every sample,

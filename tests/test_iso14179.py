@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from gearloss_core import iso14179
-from gearloss_core.contact import contact_grid
-from gearloss_core.geometry import mesh_geometry
+from gearloss_core.physics import iso14179
+from gearloss_core.physics.contact import contact_grid
+from gearloss_core.gearbox.geometry import mesh_geometry
 
 from test_geometry import standard_pair
 

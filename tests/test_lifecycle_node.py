@@ -94,7 +94,7 @@ def test_lifecycle_transitions_from_another_process(ros_context):
     from test_monitor_node import EXACT, Client, assert_fields_equal, expected_fields, msg_to_dict
 
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.registry import DEFAULT_LOSS_MODEL
+    from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
 
     ns = "/managed"
     proc = start_node(MODULE, ros_args=[*EXACT, "-r", f"__ns:={ns}", "-p", "gear_timeout_s:=5.0",

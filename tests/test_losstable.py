@@ -1,4 +1,4 @@
-"""Loss tables (gearloss_core.losstable) against the exact solver, and their cache.
+"""Loss tables (gearloss_core.evaluation.losstable) against the exact solver, and their cache.
 
 Accuracy bounds (issue 9): at ≥ 2000 random points in every gear incl. reverse, drive and coast,
 near-zero speed and torque (fixed seed), total loss for |T| ≥ 5 N·m max ≤ 1.5 %, p99 ≤ 0.5 %;
@@ -8,7 +8,7 @@ of the bundled bags within 0.5 % per component; zero speed/torque exactly zero; 
 session (tests/conftest.py): the default configuration, i.e. allocation "carrier" and scope
 "total" — the table interpolates the load-dependent components of the total-scope solve and the
 open elements' drag comes from the per-gear drag tabulation and the other load-independent parts
-are closed forms evaluated per point (gearloss_core.losstable, evaluators.SpinPlan), so the
+are closed forms evaluated per point (gearloss_core.evaluation.losstable, evaluators.SpinPlan), so the
 bounds hold for the total loss including drag; the drag tabulation has its own bound near the
 regime boundaries (test_element_drag_table_near_the_regime_boundaries). The load-dependent scope has its own table
 (test_load_dependent_scope_table).
@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gearloss_core import tablecache
+from gearloss_core.evaluation import tablecache
 from gearloss_core.chain import TransmissionModel
 from gearloss_core.cli import main as cli_main
-from gearloss_core.losstable import LossTable, TableDomain, TableGrid, graded_nodes
+from gearloss_core.evaluation.losstable import LossTable, TableDomain, TableGrid, graded_nodes
 
 RPM = math.pi / 30.0
 ROOT = Path(__file__).resolve().parents[1]
@@ -237,7 +237,7 @@ def test_load_dependent_scope_table(table_model, tmp_path):
     assert tablecache.is_standard(model) and tablecache.is_standard(paper)
     table = LossTable.build(model, gears=[2], processes=2)
     assert not table.layout.spin_parts and not model.exact.layout.spin_parts
-    from gearloss_core.evaluators import TableEvaluator
+    from gearloss_core.evaluation.evaluators import TableEvaluator
 
     ev = TableEvaluator(model.exact, table)
     rng = np.random.default_rng(SEED + 1)
@@ -325,7 +325,7 @@ def test_interpolation_coordinates_reproduce_power_laws(table_model):
     loss torque τ = k e^(a √ω) |T|^b η0^c, linear in those coordinates, is reproduced at
     off-node points to float32 round-off, in both paths. An independent closed form, not the
     solver: interpolated in √|T| (the previous coordinate) it was off by up to 0.36 %."""
-    from gearloss_core.losstable import GearTable
+    from gearloss_core.evaluation.losstable import GearTable
 
     real = table_model.evaluator.table
     base = real.tables[(2, 1)]
@@ -429,7 +429,7 @@ def test_graded_nodes():
 
 
 def test_default_domain_is_clipped_to_the_validity_limits():
-    from gearloss_core.validity import OperatingLimits
+    from gearloss_core.gearbox.validity import OperatingLimits
 
     default = TransmissionModel(None, "ehl")
     assert tablecache.default_domain(default) == TableDomain()  # 8HP70 limits contain it
@@ -448,8 +448,8 @@ def test_table_key_follows_the_content_not_the_path(tmp_path):
     import shutil
 
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.tablecache import DEFAULT_GRID, default_domain, table_key
-    from gearloss_core.transmission import load_transmission
+    from gearloss_core.evaluation.tablecache import DEFAULT_GRID, default_domain, table_key
+    from gearloss_core.gearbox.transmission import load_transmission
 
     here = TransmissionModel(None, "ehl")
     copy = tmp_path / "copy.toml"
@@ -571,7 +571,7 @@ def test_drag_table_refuses_regimes_out_of_order(table_model):
     evaluator then evaluates it exactly), instead of a table with kinks inside its cells."""
     from types import SimpleNamespace
 
-    from gearloss_core.losstable import ElementDragTable
+    from gearloss_core.evaluation.losstable import ElementDragTable
 
     real = table_model.exact
 

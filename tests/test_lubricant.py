@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gearloss_core.lubricant import (CST, PAPER_ATF, Lubricant, barus_viscosity,
+from gearloss_core.gearbox.lubricant import (CST, PAPER_ATF, Lubricant, barus_viscosity,
                                      roelands_viscosity, walther_fit, walther_viscosity)
 
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from gearloss_core import load_transmission
-from gearloss_core.lossmodel import BearingOperatingState, MeshOperatingState
-from gearloss_core.registry import LOSS_MODELS, get_loss_model
-from gearloss_core.models import EHLLossModel, PaperRegressionModel, _grid
+from gearloss_core.losses.lossmodel import BearingOperatingState, MeshOperatingState
+from gearloss_core.losses.registry import LOSS_MODELS, get_loss_model
+from gearloss_core.losses.models import EHLLossModel, PaperRegressionModel, _grid
 
 TRANS = load_transmission()
 STAGE = TRANS.stages[1]  # RS2
@@ -117,7 +117,7 @@ def test_smoother_gears_lose_less_and_friction_falls_with_film_parameter():
 
 
 def test_no_nan_over_a_loss_map_in_the_solver_and_energy_balance():
-    from gearloss_core.powerflow import GearTrain
+    from gearloss_core.evaluation.powerflow import GearTrain
     m = get_loss_model("ehl")
     w = np.array([750.0, 2250.0, 4500.0]) * RPM
     t = np.array([75.0, 150.0, 450.0])
@@ -256,8 +256,8 @@ def test_calibration_parameters_move_the_losses():
 
 
 def test_skf_bearing_rolling_option_matches_catalogue_moment():
-    from gearloss_core import bearing as brg
-    from gearloss_core.lubricant import PAPER_ATF
+    from gearloss_core.physics import bearing as brg
+    from gearloss_core.gearbox.lubricant import PAPER_ATF
     st = bearing_state(1500.0, 450.0)
     m = get_loss_model("ehl", bearing_rolling="skf", bearing_load_term="none")
     p = m.bearing_loss(STAGE, STAGE.bearing, st).total[0]

@@ -50,7 +50,7 @@ def msg_to_dict(msg):
 @pytest.fixture(scope="module")
 def core():
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.registry import DEFAULT_LOSS_MODEL
+    from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
 
     return TransmissionModel(None, DEFAULT_LOSS_MODEL)
 
@@ -550,7 +550,7 @@ def test_loss_allocation_parameter(ros_context, ros_env):
     """-p loss_allocation:=paper: live losses and the map service use Eq. 11a (they equal a core
     model with that allocation and differ from the default's); a bad value is a clear error."""
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.registry import DEFAULT_LOSS_MODEL
+    from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
 
     paper = TransmissionModel(None, DEFAULT_LOSS_MODEL, loss_allocation="paper")
     carrier = TransmissionModel(paper.transmission, DEFAULT_LOSS_MODEL, loss_allocation="carrier")

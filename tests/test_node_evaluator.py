@@ -2,7 +2,7 @@
 reference values in this one).
 
 * ``table`` (default): every field of a GearTrainLoss equals the core's
-  :class:`~gearloss_core.evaluators.TableEvaluator` for the same sample, evaluated here from
+  :class:`~gearloss_core.evaluation.evaluators.TableEvaluator` for the same sample, evaluated here from
   the session's cached table (``table_model``, tests/conftest.py; the node loads the same file,
   it never builds one); ``evaluator`` says "table".
 * outside the table's domain (oil colder than its 20 °C, torque above its 500 N·m, both inside
@@ -120,7 +120,7 @@ def fields_of(out, i, model):
 def test_node_loads_the_session_table(table_node, table_model):
     """The node found the session's table (GEARLOSS_CACHE_DIR) and says where; it built none."""
     proc, c, out = table_node
-    from gearloss_core import tablecache
+    from gearloss_core.evaluation import tablecache
 
     path = tablecache.table_path(table_model, tablecache.default_domain(table_model))
     assert path.is_file()

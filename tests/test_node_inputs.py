@@ -59,7 +59,7 @@ def test_std_msgs_inputs_equal_core(ros_context):
     from std_msgs.msg import Float64, Int8
 
     from gearloss_core.chain import TransmissionModel
-    from gearloss_core.registry import DEFAULT_LOSS_MODEL
+    from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
     from gearloss_ros.qos import GEAR_STATE_QOS
 
     ns = "/std_inputs"

@@ -10,8 +10,8 @@ import pytest
 
 from gearloss_core import LossModel, MeshLoss, BearingLoss, load_transmission
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.powerflow import ConvergenceError, GearTrain
-from gearloss_core.transmission import TransmissionError, transmission_from_dict
+from gearloss_core.evaluation.powerflow import ConvergenceError, GearTrain
+from gearloss_core.gearbox.transmission import TransmissionError, transmission_from_dict
 
 RPM = math.pi / 30
 
@@ -427,7 +427,7 @@ def test_relaxed_iteration_reaches_the_plain_fixed_point(monkeypatch):
     """Relaxing from the 2nd iteration on (instead of the 9th) changes no converged result
     beyond the tolerance: the convergence test of a relaxed step is on the true residual
     (measured torque change / β), not on the shortened step."""
-    import gearloss_core.powerflow as pf
+    import gearloss_core.evaluation.powerflow as pf
 
     model = TransmissionModel(None, "ehl")
     rng = np.random.default_rng(3)

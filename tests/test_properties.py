@@ -21,8 +21,8 @@ from hypothesis import HealthCheck, given, settings  # the dev extra (`make setu
 from hypothesis import strategies as st
 
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.transmission import Transmission, TransmissionError, load_transmission
-from gearloss_core.validity import OperatingPointError, Status, check_samples
+from gearloss_core.gearbox.transmission import Transmission, TransmissionError, load_transmission
+from gearloss_core.gearbox.validity import OperatingPointError, Status, check_samples
 
 SETTINGS = dict(deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow])

@@ -15,8 +15,8 @@ import pytest
 from gearloss_core import BearingLoss, LossModel, MeshLoss
 from gearloss_core.chain import TransmissionModel
 from gearloss_core.cli import main
-from gearloss_core.powerflow import GearTrain
-from gearloss_core.transmission import (TransmissionError, gallery, gear_label, load_transmission,
+from gearloss_core.evaluation.powerflow import GearTrain
+from gearloss_core.gearbox.transmission import (TransmissionError, gallery, gear_label, load_transmission,
                                         parse_gear, transmission_from_dict)
 
 RPM = np.pi / 30
@@ -589,7 +589,7 @@ def test_sample_series_of_a_box_with_named_gears(name):
     """A box with named range gears ("L", "M1") evaluates its numbered gears from a sample series
     like any other: the verdict and the evaluator ignore the names (an integer gear signal cannot
     select them), answers equal the single-point solve, and unknown numbers are still refused."""
-    from gearloss_core.validity import Status, check_samples
+    from gearloss_core.gearbox.validity import Status, check_samples
 
     tm = TransmissionModel(load_transmission(name), "ehl")
     named = [g for g in tm.transmission.gears if isinstance(g, str)]

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from gearloss_core.calibration import TARGETS_W, totals
-from gearloss_core.models import load_calibration
+from gearloss_core.analysis.calibration import TARGETS_W, totals
+from gearloss_core.losses.models import load_calibration
 from gearloss_core.chain import TransmissionModel
-from gearloss_core.validation import GEARS, validate
+from gearloss_core.analysis.validation import GEARS, validate
 
 RPM = math.pi / 30
 
@@ -117,7 +117,7 @@ def test_zero_torque_zero_speed_and_direct_drive(model):
 
 def test_discretisation_converged(model):
     """Doubling K (segments) and L (positions) changes the losses by less than 0.5 %."""
-    from gearloss_core.models import MODEL_POSITIONS, MODEL_SEGMENTS
+    from gearloss_core.losses.models import MODEL_POSITIONS, MODEL_SEGMENTS
 
     fine = TransmissionModel(None, "ehl", segments=2 * MODEL_SEGMENTS,
                              positions=2 * MODEL_POSITIONS)

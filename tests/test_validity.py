@@ -1,4 +1,4 @@
-"""The validity contract (gearloss_core.validity): limits, sample verdicts, efficiency rule."""
+"""The validity contract (gearloss_core.gearbox.validity): limits, sample verdicts, efficiency rule."""
 
 import math
 import re
@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gearloss_core.lubricant import Lubricant
-from gearloss_core.transmission import load_transmission
-from gearloss_core.validity import (RPM, OperatingLimits, OperatingPointError, Status, Timeouts,
+from gearloss_core.gearbox.lubricant import Lubricant
+from gearloss_core.gearbox.transmission import load_transmission
+from gearloss_core.gearbox.validity import (RPM, OperatingLimits, OperatingPointError, Status, Timeouts,
                                     check_point, check_samples, efficiency)
 
 KNOWN = (-1, 1, 2, 3, 4, 5, 6, 7, 8)

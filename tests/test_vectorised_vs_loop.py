@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from naive_loop import mesh_loss_loop  # noqa: E402
 
 from gearloss_core import MeshOperatingState, get_loss_model, load_transmission  # noqa: E402
-from gearloss_core.geometry import mesh_geometry  # noqa: E402
+from gearloss_core.gearbox.geometry import mesh_geometry  # noqa: E402
 
 
 @pytest.mark.parametrize("mesh_index", range(8))

@@ -34,7 +34,7 @@ def types():
 
 @pytest.fixture(scope="module")
 def n_stages():
-    from gearloss_core.transmission import load_transmission
+    from gearloss_core.gearbox.transmission import load_transmission
 
     return len(load_transmission(None).stages)
 

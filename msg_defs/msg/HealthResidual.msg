@@ -1,5 +1,5 @@
 # Health residual of the measured loss against the model, per input-shaft sample that carries a
-# measured output shaft (gearloss_core.health: two-sided CUSUM on the standardised residual).
+# measured output shaft (gearloss_core.analysis.health: two-sided CUSUM on the standardised residual).
 # Units: W, s; CUSUM sums in units of the residual's propagated standard deviation.
 
 std_msgs/Header header     # stamp of the input shaft sample

@@ -1,9 +1,9 @@
 """Tabulated loss surfaces: one table per gear and torque sign, built from the exact solver.
 
-The exact power-flow solve (:mod:`gearloss_core.powerflow`) costs about a millisecond per
+The exact power-flow solve (:mod:`gearloss_core.evaluation.powerflow`) costs about a millisecond per
 operating point; a live monitor and a drive-cycle analysis need microseconds. Within one gear
 and one sign of the input torque the loaded stages and the driving gears do not change (the
-paper's assumption (i), see :meth:`~gearloss_core.powerflow.GearTrain.solve`), and every loss
+paper's assumption (i), see :meth:`~gearloss_core.evaluation.powerflow.GearTrain.solve`), and every loss
 component is a smooth function of three quantities. The nodes lie on
 
 - x = √ω_I (input speed, rad/s),
@@ -39,9 +39,9 @@ pumping starts to empty the gap, and the flooded/dry transition where the drag f
 hundreds of W to the air shear within a few rpm or K (measured: a 3D table with them as
 components, default grid, was off by up to 13× the point's total loss in direct drive).
 
-Evaluating them exactly per point (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`)
+Evaluating them exactly per point (:meth:`gearloss_core.evaluation.powerflow.GearTrain.spin_losses`)
 cost about 0.5 ms, nearly all of it the open-clutch film-temperature solve (Newton and
-bisection, :meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`), 25× the
+bisection, :meth:`gearloss_core.losses.spinloss.SpinLossModel.open_elements_drag`), 25× the
 interpolation. Since table format 2 the open elements' drag is therefore tabulated per gear
 over (ω_I, T_oil) in a coordinate aligned to the kinks (:class:`ElementDragTable`): the two
 regime boundary speeds of every open element (gap full → partly wetted, partly wetted → dry)
@@ -52,7 +52,7 @@ concentrated within 0.01–1 % of the boundary speeds (tests/test_losstable.py,
 ``test_element_drag_table_near_the_regime_boundaries``): ≤ 1 W and ≤ 1 % of the element's
 drag above 1 W. The other spin parts — Palmgren M0 of the planet bearings of unloaded stages
 and of support bearings, seals — are closed forms in ω_I and ν(T_oil); the table evaluator
-(:class:`gearloss_core.evaluators.TableEvaluator`) evaluates them exactly per point and adds
+(:class:`gearloss_core.evaluation.evaluators.TableEvaluator`) evaluates them exactly per point and adds
 both to the interpolated load-dependent components. A table without drag tabulation (the
 load-dependent scope) leaves the spin losses to the exact evaluation, as before.
 
@@ -64,7 +64,7 @@ Exactness where it matters:
   of the interpolated components, so P_in − P_out = Σ losses to round-off.
 
 Outside the table's :class:`TableDomain` (speed, torque, oil temperature) the exact solver
-answers (:class:`gearloss_core.evaluators.TableEvaluator`).
+answers (:class:`gearloss_core.evaluation.evaluators.TableEvaluator`).
 
 Grid resolution (``DEFAULT_GRID``) was chosen by the convergence study in
 ``scripts/table_convergence.py`` (its docstring states the numbers).
@@ -84,10 +84,10 @@ from typing import Any, cast
 
 import numpy as np
 
-from .lubricant import Lubricant
-from .transmission_data import Transmission, gear_label, mesh_key
+from ..gearbox.lubricant import Lubricant
+from ..gearbox.transmission_data import Transmission, gear_label, mesh_key
 
-from .units import RPM
+from ..units import RPM
 
 #: Format version of the stored tables (bumped when the file layout changes). 2: the open-element
 #: drag tabulation (:class:`ElementDragTable`) per gear.
@@ -189,7 +189,7 @@ def graded_nodes(lower: float, upper: float, uniform: int, grading: float) -> np
     return np.concatenate([geo, np.linspace(knee, s_hi, n_uni + 1)])
 
 
-#: Groups of load-independent (spin) parts (:class:`gearloss_core.spinloss.SpinLosses`) and the
+#: Groups of load-independent (spin) parts (:class:`gearloss_core.losses.spinloss.SpinLosses`) and the
 #: loss kind each is reported under (message fields clutch_drag_loss, bearing_no_load_loss,
 #: seal_loss).
 SPIN_GROUPS = {"elements": "clutch_drag", "planet_bearings": "bearing_no_load",
@@ -199,7 +199,7 @@ SPIN_PREFIX = "spin."
 
 def spin_part_names(transmission) -> list[tuple[str, str]]:
     """(group, part name) of every load-independent part a transmission can have, in the order
-    :meth:`gearloss_core.spinloss.SpinLossModel.evaluate` creates them (shift elements with drag
+    :meth:`gearloss_core.losses.spinloss.SpinLossModel.evaluate` creates them (shift elements with drag
     data — open or not, depending on the gear —, planet bearings per stage, support bearings,
     seals)."""
     out = [("elements", n) for n, el in transmission.shift_elements.items()
@@ -317,7 +317,7 @@ class ComponentLayout:
 
     def spin_columns(self, spin, n: int) -> np.ndarray:
         """(n, C_spin) W: the load-independent components of a
-        :class:`~gearloss_core.spinloss.SpinLosses` (None: none), zero for a part it does not
+        :class:`~gearloss_core.losses.spinloss.SpinLosses` (None: none), zero for a part it does not
         have (an element engaged in the gear)."""
         out = np.zeros((n, len(self.spin_parts)))
         if spin is not None:
@@ -408,7 +408,7 @@ def _corner(nodes: list[float], q: float) -> tuple[int, float]:
     return i, (0.0 if f < 0.0 else 1.0 if f > 1.0 else f)
 
 
-#: Regimes of an open wet clutch gap (:func:`gearloss_core.drag.wetted_outer_radius`), in the
+#: Regimes of an open wet clutch gap (:func:`gearloss_core.physics.drag.wetted_outer_radius`), in the
 #: order they follow each other as the speed or the oil temperature rises.
 DRAG_REGIMES = ("full", "partial", "dry")
 
@@ -420,8 +420,8 @@ class ElementDragTable:
 
     Within a gear every member speed is proportional to the input speed ω_I, so an open
     element's drag torque τ_e depends on ω_I and the oil temperature only (not on the torque:
-    :meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`). Its regime — gap full,
-    partly wetted, dry (:func:`gearloss_core.drag.wetted_outer_radius`) — changes at two
+    :meth:`gearloss_core.losses.spinloss.SpinLossModel.open_elements_drag`). Its regime — gap full,
+    partly wetted, dry (:func:`gearloss_core.physics.drag.wetted_outer_radius`) — changes at two
     boundary speeds ω_a(T) ≤ ω_b(T) (the drag peak where centrifugal pumping starts to empty
     the gap, and the onset of the dry gap); there τ_e has kinks that no fixed grid
     interpolates. The gap only gets drier with speed (K ∝ ω²) and with temperature (ν falls,
@@ -539,7 +539,7 @@ class ElementDragTable:
     def build(cls, model, gear: int, domain: "TableDomain", grid: "TableGrid"):
         """Tabulate the open elements of ``gear`` with the exact spin-loss model of ``model``
         (a TransmissionModel in scope "total"), evaluated through the solver's own path
-        (:meth:`gearloss_core.powerflow.GearTrain.spin_losses`). None if the gear has no open
+        (:meth:`gearloss_core.evaluation.powerflow.GearTrain.spin_losses`). None if the gear has no open
         element with drag data, or if a node is not in the regime of its interval (then the
         table evaluator leaves the gear's load-independent losses to the exact model)."""
         tr = model.transmission
@@ -650,7 +650,7 @@ def _trilinear(values: np.ndarray, ix, fx, iy, fy, iz, fz) -> np.ndarray:
 class LossTable:
     """Loss tables of all gears and both torque signs of one transmission and loss model.
 
-    Build with :meth:`build` (or through the cache, :func:`gearloss_core.tablecache.get_table`),
+    Build with :meth:`build` (or through the cache, :func:`gearloss_core.evaluation.tablecache.get_table`),
     evaluate with :meth:`interpolate`.
     """
 

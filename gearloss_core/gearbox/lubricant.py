@@ -18,7 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .units import KELVIN
+from ..units import KELVIN
 
 CST = 1e-6  #: 1 cSt = 1 mm²/s = 1e-6 m²/s
 #: ASTM D341: the Walther form with the constant 0.7 holds for kinematic viscosities above about
@@ -229,7 +229,7 @@ class Lubricant:
     - ``piezoviscosity`` "roelands" (or "barus") for the viscosity at contact pressure;
     - ``min_temperature_c`` / ``max_temperature_c`` −40 / 150 °C: the **valid temperature
       domain** of the viscosity law; :meth:`properties` refuses a temperature outside it and
-      :class:`~gearloss_core.validity.OperatingLimits` takes its oil-temperature limits from it.
+      :class:`~gearloss_core.gearbox.validity.OperatingLimits` takes its oil-temperature limits from it.
 
     Where the Walther fit is valid: ASTM D341 (Walther's equation with the constant 0.7) holds for
     petroleum liquids in their Newtonian liquid range and for ν above about 2 cSt; fitted through

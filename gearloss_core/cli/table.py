@@ -1,10 +1,10 @@
-"""``gearloss table build|info|clear``: the cached loss tables (gearloss_core.tablecache)."""
+"""``gearloss table build|info|clear``: the cached loss tables (gearloss_core.evaluation.tablecache)."""
 
 from __future__ import annotations
 
-from . import cli
-from . import tablecache
-from .losstable import LossTable
+from .. import cli
+from ..evaluation import tablecache
+from ..evaluation.losstable import LossTable
 
 
 def cmd_table(args) -> int:

@@ -1,9 +1,9 @@
 """Transmission files: reading a TOML file into the data model of
-:mod:`gearloss_core.transmission_data` (SI units) and rejecting a file that cannot describe a
+:mod:`gearloss_core.gearbox.transmission_data` (SI units) and rejecting a file that cannot describe a
 working gear train, naming the culprit; the bundled gallery. Kinematic solvability of each gear
-state is checked by :mod:`gearloss_core.powerflow`, when the gear is used.
+state is checked by :mod:`gearloss_core.evaluation.powerflow`, when the gear is used.
 
-The data classes are re-exported here, so that ``from gearloss_core.transmission import Stage``
+The data classes are re-exported here, so that ``from gearloss_core.gearbox.transmission import Stage``
 keeps working for users of the file format.
 """
 
@@ -22,7 +22,7 @@ from .transmission_data import (  # noqa: F401  (the data model, re-exported)
     ShiftElement, Stage, SupportBearing, Transmission, TransmissionError, TransmissionLimits,
     gear_label, gear_sort_key, mesh_key, parse_gear,
 )
-from .units import GPA, MM, UM
+from ..units import GPA, MM, UM
 from .validity import RPM
 
 #: The bundled 8-speed example (paper §3).
@@ -723,7 +723,7 @@ def load_transmission(path: str | Path | None = None) -> Transmission:
     """Load a transmission TOML file, or a bundled one by its gallery name (default: the
     bundled 8-speed), and validate its stages, connections, shift elements and gear table.
 
-    Each gear state is checked on its own when it is used (:class:`~gearloss_core.powerflow.
+    Each gear state is checked on its own when it is used (:class:`~gearloss_core.evaluation.powerflow.
     GearTrain`), so that one bad gear does not block the others (``gearloss check`` lists each
     gear's ratio or error).
     """

@@ -1,4 +1,4 @@
-"""On-disk cache of loss tables (:mod:`gearloss_core.losstable`).
+"""On-disk cache of loss tables (:mod:`gearloss_core.evaluation.losstable`).
 
 Tables live in ``$GEARLOSS_CACHE_DIR``, else ``$XDG_CACHE_HOME/gearloss``, else
 ``~/.cache/gearloss`` (an explicit ``cache_dir`` argument overrides all), one file per
@@ -25,15 +25,15 @@ import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from ._version import __version__
+from .._version import __version__
 from .losstable import (DEFAULT_GRID, TABLE_FORMAT, LossTable, TableDomain, TableGrid,
                         progress_bar, table_domain)
-from .registry import LOSS_MODELS, get_loss_model
-from .spinloss import SpinLossModel
-from .transmission import load_transmission
+from ..losses.registry import LOSS_MODELS, get_loss_model
+from ..losses.spinloss import SpinLossModel
+from ..gearbox.transmission import load_transmission
 
 ENV_CACHE_DIR = "GEARLOSS_CACHE_DIR"
-_CALIBRATION = Path(__file__).resolve().parent / "data" / "ehl_calibration.toml"
+_CALIBRATION = Path(__file__).resolve().parents[1] / "data" / "ehl_calibration.toml"
 
 
 def cache_dir(override: str | os.PathLike | None = None) -> Path:
@@ -82,18 +82,22 @@ def table_key(model, domain: TableDomain, grid: TableGrid) -> str:
     return h.hexdigest()
 
 
-#: Core modules that do not change a table's values (front ends, cross-checks, this module).
-_NOT_IN_TABLE = {"evaluators.py", "tablecache.py", "plots.py", "validation.py", "iso14179.py"}
+#: Core modules that do not change a table's values (front ends, cross-checks, this module),
+#: besides the subpackages above the facade (:data:`_LAYERS_NOT_IN_TABLE`).
+_NOT_IN_TABLE = {"evaluators.py", "tablecache.py", "iso14179.py", "outputs.py", "extras.py"}
+_LAYERS_NOT_IN_TABLE = {"analysis", "cli"}
 
 
 def _source_hash() -> str:
     """Hash of the core's source files: a development checkout changes the physics without a
     new version number, and a table of other physics must not be reused."""
     h = hashlib.sha256()
-    for p in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        if p.name in _NOT_IN_TABLE or p.name.startswith("cli"):
+    root = Path(__file__).resolve().parents[1]
+    for p in sorted(root.rglob("*.py")):
+        rel = p.relative_to(root)
+        if p.name in _NOT_IN_TABLE or rel.parts[0] in _LAYERS_NOT_IN_TABLE:
             continue
-        h.update(p.name.encode())
+        h.update(rel.as_posix().encode())
         h.update(p.read_bytes())
     return h.hexdigest()
 
@@ -153,7 +157,7 @@ def build_table(model, path: Path, *, domain: TableDomain | None = None,
 def default_domain(model) -> TableDomain:
     """The table domain of a TransmissionModel: the :class:`TableDomain` defaults (the range the
     grid's convergence study covered) clipped to the model's validity contract,
-    :attr:`TransmissionModel.limits` (:meth:`gearloss_core.validity.OperatingLimits.for_transmission`):
+    :attr:`TransmissionModel.limits` (:meth:`gearloss_core.gearbox.validity.OperatingLimits.for_transmission`):
     a table never covers points the contract refuses. Points inside the limits but outside this
     domain (e.g. 500–700 N·m or below 20 °C for the bundled 8-speed) are answered by the exact
     solver."""

@@ -1,8 +1,8 @@
-"""Contact loss models that plug into the power-flow solver (by name: :mod:`gearloss_core.registry`).
+"""Contact loss models that plug into the power-flow solver (by name: :mod:`gearloss_core.losses.registry`).
 
 - ``"ehl"`` — :class:`EHLLossModel` with the calibrated global parameters stored in
   ``data/ehl_calibration.toml`` (fitted only to the paper's G2 and G7 totals, see
-  :mod:`gearloss_core.calibration`); ``"ehl-uncalibrated"`` is the same model with the literature
+  :mod:`gearloss_core.analysis.calibration`); ``"ehl-uncalibrated"`` is the same model with the literature
   defaults. Published mixed-EHL physics per contact segment
   (Pan–Hamrock film, optional Gupta thermal reduction, Zhou–Hoeprich or Greenwood–Tripp asperity
   load share, boundary + Eyring film friction, Goksem–Hargreaves rolling traction) and planet
@@ -14,7 +14,7 @@
 - ``"xu2007"`` — :class:`Xu2007Model`: Xu et al. (2007) friction formula instead of the
   load-share friction; rolling and bearings as ``"ehl"``.
 
-Mesh losses (paper Eqs. 14, 16) are evaluated over the :class:`~gearloss_core.contact.ContactGrid`
+Mesh losses (paper Eqs. 14, 16) are evaluated over the :class:`~gearloss_core.physics.contact.ContactGrid`
 of each mesh, arrays (n operating points, L positions, M segments), without Python loops over
 contact points:  P_sl = (1/L) Σ_λ Σ_κ μ Q w |û|,  P_ro = (1/L) Σ_λ Σ_κ Ψ w.
 """
@@ -31,15 +31,15 @@ from typing import Any, cast
 
 import numpy as np
 
-from . import bearing as brg
-from . import ehl
-from . import friction as fr
-from .contact import contact_grid
-from .geometry import mesh_geometry
+from ..physics import bearing as brg
+from ..physics import ehl
+from ..physics import friction as fr
+from ..physics.contact import contact_grid
+from ..gearbox.geometry import mesh_geometry
 from .lossmodel import (BearingLoss, BearingOperatingState, LossModel, MeshLoss,
                         MeshOperatingState)
-from .lubricant import PAPER_ATF, Lubricant
-from .transmission_data import Material, Mesh, PlanetBearing, Stage, TransmissionError
+from ..gearbox.lubricant import PAPER_ATF, Lubricant
+from ..gearbox.transmission_data import Material, Mesh, PlanetBearing, Stage, TransmissionError
 
 #: Fallback elastic properties when a transmission file gives no [material] (steel; assumption).
 DEFAULT_MATERIAL = Material(youngs_modulus=206e9, poisson_ratio=0.3, density=7850.0)
@@ -295,7 +295,7 @@ class _ContactModel(LossModel):
         """(Q_max, mean over cage positions of Σ_j (Q_j/Q_max)^0.0126 over the loaded
         rollers) per newton of radial load at zero clearance (:meth:`_roller_load_shape`;
         the exponent is Goksem–Hargreaves' load exponent,
-        :data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT`)."""
+        :data:`~gearloss_core.physics.ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT`)."""
         cache = self.__dict__.setdefault("_roller_sums_cache", {})
         hit = cache.get(id(bearing))
         if hit is None or hit[0] is not bearing:
@@ -464,7 +464,7 @@ class _ContactModel(LossModel):
 @dataclass(frozen=True)
 class _BearingSet:
     """Bearing data repeated per flattened point (arrays of shape (N,)), duck-typing the
-    :class:`~gearloss_core.transmission.PlanetBearing` fields the contact models read."""
+    :class:`~gearloss_core.gearbox.transmission.PlanetBearing` fields the contact models read."""
 
     rollers: int  #: largest roller count (padding rollers carry no load)
     inner_race_diameter: np.ndarray
@@ -575,18 +575,18 @@ class _PreparedContactMeshes:
 
     At fixed speed, viscosity and geometry the load enters the published laws as powers of the
     line load q = F_t · q_n (q_n: load per newton of tangential force of the segment):
-    Hertz p_h ∝ q^½ (:func:`~gearloss_core.ehl.hertz_line_contact`), Pan–Hamrock
-    h_c ∝ q^−0.166, h_min ∝ q^−0.128 (:data:`~gearloss_core.ehl.PAN_HAMROCK_LOAD_EXPONENTS`),
+    Hertz p_h ∝ q^½ (:func:`~gearloss_core.physics.ehl.hertz_line_contact`), Pan–Hamrock
+    h_c ∝ q^−0.166, h_min ∝ q^−0.128 (:data:`~gearloss_core.physics.ehl.PAN_HAMROCK_LOAD_EXPONENTS`),
     Goksem–Hargreaves f_l ∝ q^0.0126
-    (:data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT`), and the Gupta factor is
+    (:data:`~gearloss_core.physics.ehl.GOKSEM_HARGREAVES_LOAD_EXPONENT`), and the Gupta factor is
     (1 − s p_h)/d with s, d load independent
-    (:func:`~gearloss_core.ehl.thermal_reduction_gupta_terms`). Likewise the speed ω = |ω_a| of
+    (:func:`~gearloss_core.physics.ehl.thermal_reduction_gupta_terms`). Likewise the speed ω = |ω_a| of
     a mesh and the oil state (η0, α, β) enter them as powers of η0 ω and α
-    (:data:`~gearloss_core.ehl.PAN_HAMROCK_SPEED_EXPONENTS`,
-    :data:`~gearloss_core.ehl.PAN_HAMROCK_MATERIAL_EXPONENTS`,
-    :data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT`,
-    :data:`~gearloss_core.ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT`; Gupta's thermal loading
-    L = β η0 ũ²/k, :data:`~gearloss_core.ehl.GUPTA_LOADING_EXPONENTS`, with a slide-to-roll
+    (:data:`~gearloss_core.physics.ehl.PAN_HAMROCK_SPEED_EXPONENTS`,
+    :data:`~gearloss_core.physics.ehl.PAN_HAMROCK_MATERIAL_EXPONENTS`,
+    :data:`~gearloss_core.physics.ehl.GOKSEM_HARGREAVES_SPEED_EXPONENT`,
+    :data:`~gearloss_core.physics.ehl.GOKSEM_HARGREAVES_MATERIAL_EXPONENT`; Gupta's thermal loading
+    L = β η0 ũ²/k, :data:`~gearloss_core.physics.ehl.GUPTA_LOADING_EXPONENTS`, with a slide-to-roll
     ratio that does not depend on the speed). The formulas are therefore evaluated once per
     contact segment at F_t = 1 N, ω = 1 rad/s, η0 = 1 Pa·s, α = 1/Pa, β = 1/K
     (:meth:`_ContactModel._meshes_unit_factors`, cached with the meshes), rescaled per operating
@@ -838,21 +838,21 @@ class EHLLossModel(_ContactModel):
     pressure_viscosity : float, optional
         **Calibration parameter 2.** α_ref (1/Pa) at the lubricant's reference temperature;
         default the lubricant's (1.2e-8 1/Pa at 90 °C, an assumption, see
-        :class:`~gearloss_core.lubricant.Lubricant`). It is the one published-physics lever on the
+        :class:`~gearloss_core.gearbox.lubricant.Lubricant`). It is the one published-physics lever on the
         rolling losses (Goksem–Hargreaves f_l ∝ α^−0.342 at fixed U, W) and on the film
         thickness (h_c ∝ α^0.47), hence on friction.
     bearing_boundary_friction : float, default 0.15
         **Calibration parameter 3.** SKF μ_bl of the bearing sliding term (SKF's typical 0.15);
         with ``bearing_load_term="palmgren_m1"`` it is ignored and ``palmgren_f1`` is used.
     lubricant : Lubricant, optional
-        Default: the paper's ATF (:data:`~gearloss_core.lubricant.PAPER_ATF`).
+        Default: the paper's ATF (:data:`~gearloss_core.gearbox.lubricant.PAPER_ATF`).
     eyring_stress : float, optional
         τ0 (Pa) of the film shear; default the lubricant's (5 MPa).
     load_share : {"zhou_hoeprich", "greenwood_tripp"}, default "zhou_hoeprich"
-        Asperity load-share law (:mod:`gearloss_core.friction`).
+        Asperity load-share law (:mod:`gearloss_core.physics.friction`).
     load_share_b, load_share_c : float
         Zhou–Hoeprich constants B, C (default 2.32, 0.97; see
-        :data:`~gearloss_core.friction.ZHOU_HOEPRICH_B`).
+        :data:`~gearloss_core.physics.friction.ZHOU_HOEPRICH_B`).
     sigma_beta_eta, sigma_over_beta : float
         Greenwood–Tripp roughness parameters (defaults 0.04, 1e-3; assumptions).
     thermal_reduction : bool, default True
@@ -870,7 +870,7 @@ class EHLLossModel(_ContactModel):
         at every loaded roller–race contact (isothermal, fully flooded unless
         ``thermal_rolling``); ``"skf"`` = SKF rolling moment M_rr = φ_ish G_rr (ν n)^0.6 with
         G_rr = R1 d_m^2.41 F_r^0.31 (catalogue fit of measured bearings; R1 unconfirmed, see
-        :data:`~gearloss_core.bearing.SKF_R1`). At the paper's operating points the isothermal
+        :data:`~gearloss_core.physics.bearing.SKF_R1`). At the paper's operating points the isothermal
         EHL law gives 2.5–6 times the SKF and Palmgren totals.
     bearing_clearance : float, default 0
         Diametral clearance, m.
@@ -883,14 +883,14 @@ class EHLLossModel(_ContactModel):
         available here, so φ_R is one global parameter — a calibration parameter of ``"ehl"``
         (docs/model.rst: every feasible fit needs rolling traction below the isothermal value).
     segments, positions, load_distribution :
-        Passed to :func:`~gearloss_core.contact.contact_grid`.
+        Passed to :func:`~gearloss_core.physics.contact.contact_grid`.
     """
 
     name = "ehl"
     #: the fitted parameters when built by the registry's calibrated factory (else None)
     calibration: dict[str, float] | None = None
     #: The (at most three) global parameters fitted to the paper's G2 and G7 totals
-    #: (:mod:`gearloss_core.calibration`; with ``bearing_load_term="palmgren_m1"``).
+    #: (:mod:`gearloss_core.analysis.calibration`; with ``bearing_load_term="palmgren_m1"``).
     CALIBRATION_PARAMETERS = ("boundary_friction", "rolling_traction_factor", "palmgren_f1")
     #: Every parameter ``gearloss calibrate --params`` may fit, with its physical bounds (the
     #: ranges of the docstring above: boundary μ of steel in additive oils, φ_R ∈ (0, 1], Palmgren
@@ -1000,7 +1000,7 @@ class Xu2007Model(EHLLossModel):
     Notes
     -----
     Inputs per segment: P_h (Hertz, GPa), SR = |û|/u_r, V_e = u_a + u_b, ν0 = η0 (mPa·s), R (m).
-    See :func:`gearloss_core.friction.friction_xu2007` for the unit conclusion (P_h in GPa).
+    See :func:`gearloss_core.physics.friction.friction_xu2007` for the unit conclusion (P_h in GPa).
     """
 
     name = "xu2007"
@@ -1084,9 +1084,9 @@ class PaperRegressionModel(_ContactModel):
 
     Notes
     -----
-    Mesh: μ = μ_a + μ_v (Eq. 15a, :func:`~gearloss_core.friction.paper_asperity_friction`,
-    :func:`~gearloss_core.friction.paper_viscous_friction`), Ψ from Eq. 17
-    (:func:`~gearloss_core.friction.paper_mesh_rolling_loss`), sums Eqs. 14, 16. Bearing:
+    Mesh: μ = μ_a + μ_v (Eq. 15a, :func:`~gearloss_core.physics.friction.paper_asperity_friction`,
+    :func:`~gearloss_core.physics.friction.paper_viscous_friction`), Ψ from Eq. 17
+    (:func:`~gearloss_core.physics.friction.paper_mesh_rolling_loss`), sums Eqs. 14, 16. Bearing:
     Ψ from Eq. 20 at the inner and outer race of every loaded roller, summed by Eq. 19.
     The equation readings are documented at each function (the paper's text is garbled).
     """
@@ -1150,7 +1150,7 @@ class PaperRegressionModel(_ContactModel):
 
 
 #: The stored calibration of the ``ehl`` model (package data; written by ``gearloss calibrate
-#: --write``, :func:`gearloss_core.calibration.write_calibration`).
+#: --write``, :func:`gearloss_core.analysis.calibration.write_calibration`).
 CALIBRATION_FILE = "ehl_calibration.toml"
 
 

@@ -1,7 +1,7 @@
 """``gearloss`` command line: solve one operating point, the demo, and (added by later modules)
 maps, validation and bag analysis. User-facing units: rpm, N·m, °C; SI inside.
 
-Inputs are checked by the validity contract (:mod:`gearloss_core.validity`) with the limits of the
+Inputs are checked by the validity contract (:mod:`gearloss_core.gearbox.validity`) with the limits of the
 transmission file and the lubricant. Every failure — bad input, a file that cannot be read or
 written, a missing optional dependency — is one line on stderr and exit code 2."""
 
@@ -15,16 +15,16 @@ import sys
 from typing import Any
 
 
-from .chain import TransmissionModel
-from .extras import MissingExtraError, missing_extra_message
-from .registry import DEFAULT_LOSS_MODEL
-from .outputs import OutputError, os_error_message
-from .powerflow import DEFAULT_LOSS_ALLOCATION, LOSS_ALLOCATIONS, ConvergenceError
-from .spinloss import DEFAULT_SCOPE, SCOPES
-from .transmission import (TransmissionError, gallery, gear_label, load_transmission,
+from ..chain import TransmissionModel
+from ..extras import MissingExtraError, missing_extra_message
+from ..losses.registry import DEFAULT_LOSS_MODEL
+from ..outputs import OutputError, os_error_message
+from ..evaluation.powerflow import DEFAULT_LOSS_ALLOCATION, LOSS_ALLOCATIONS, ConvergenceError
+from ..losses.spinloss import DEFAULT_SCOPE, SCOPES
+from ..gearbox.transmission import (TransmissionError, gallery, gear_label, load_transmission,
                            parse_gear)
 
-from .units import RPM
+from ..units import RPM
 
 #: The paper's reference operating point (§3): 150 N·m, 2250 rpm, 90 °C oil.
 PAPER_TORQUE_NM = 150.0
@@ -53,7 +53,7 @@ def build_model(args, evaluator: str = "exact") -> TransmissionModel:
     params: dict[str, Any] = {}
     name = args.model or DEFAULT_LOSS_MODEL
     if getattr(args, "calibration", None):
-        from .calibration import model_parameters_from_calibration
+        from ..analysis.calibration import model_parameters_from_calibration
 
         if args.model:
             raise ValueError("give --model or --calibration, not both (the calibration file "
@@ -200,7 +200,7 @@ def cmd_demo(args) -> int:
 def gear_table(transmission) -> list[dict]:
     """Every gear of a transmission with its engaged elements and its ratio, or the error that
     makes it unusable (each gear on its own: one bad gear does not hide the others)."""
-    from .powerflow import GearTrain
+    from ..evaluation.powerflow import GearTrain
 
     rows = []
     for g in transmission.gear_order:
@@ -352,7 +352,7 @@ def _load_extra_commands() -> None:
     import importlib
     from importlib.metadata import entry_points
 
-    for mod in ("gearloss_core.cli_maps", "gearloss_core.cli_validate", "gearloss_core.cli_table"):
+    for mod in ("gearloss_core.cli.maps", "gearloss_core.cli.validate", "gearloss_core.cli.table"):
         importlib.import_module(mod)
     for ep in entry_points(group="gearloss.commands"):
         try:
@@ -361,10 +361,3 @@ def _load_extra_commands() -> None:
             print(f"gearloss: command {ep.name!r} unavailable: "
                   f"{missing_extra_message(exc)}", file=sys.stderr)
 
-
-if __name__ == "__main__":
-    # Run through the importable module so that subcommands registered by other modules (which
-    # import ``gearloss_core.cli``) land in the same registry.
-    from gearloss_core.cli import main as _main
-
-    sys.exit(_main())

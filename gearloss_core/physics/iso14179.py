@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .geometry import MeshGeometry
+from ..gearbox.geometry import MeshGeometry
 
 #: Ra/Rq of a Gaussian height distribution, √(2/π) (e.g. Thomas, *Rough Surfaces*, 2nd ed. 1999,
 #: §2.2): converts the file's RMS roughness to the arithmetic mean roughness ISO uses.

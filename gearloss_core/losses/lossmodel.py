@@ -1,10 +1,10 @@
 """The interface between the power-flow solver and the contact loss models.
 
-The solver (:mod:`gearloss_core.powerflow`) knows speeds and forces; a loss model turns them into
+The solver (:mod:`gearloss_core.evaluation.powerflow`) knows speeds and forces; a loss model turns them into
 power losses of one gear mesh or one planet bearing. All arrays are 1-D over operating points
 (vectorised: a loss map or a drive cycle is one call per mesh and bearing per iteration).
 
-Models are registered by name in :mod:`gearloss_core.registry`; :class:`LossModel` itself is the
+Models are registered by name in :mod:`gearloss_core.losses.registry`; :class:`LossModel` itself is the
 lossless model (``"none"``).
 
 The split follows the paper's model: the power flow with losses (§2.3) needs, per iteration,
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .transmission_data import Mesh, PlanetBearing, Stage
+from ..gearbox.transmission_data import Mesh, PlanetBearing, Stage
 
 
 @dataclass(frozen=True)
@@ -203,7 +203,7 @@ class LossModel:
                        active) -> "PreparedMeshLosses":
         """Mesh losses at fixed speeds and oil temperatures, for loads that change (the solver's
         iteration changes only the mesh forces). Models override this to compute the
-        load-independent factors once (see :class:`gearloss_core.models.EHLLossModel`).
+        load-independent factors once (see :class:`gearloss_core.losses.models.EHLLossModel`).
 
         Parameters
         ----------

@@ -4,7 +4,7 @@ Discipline (issue "contact-level EHL loss models"): at most three global physica
 the default model may be fitted, and only to the totals at 150 N·m / 2250 rpm / 90 °C:
 G2 465 W and G7 129 W (Janakiraman, Kahraman & Talbot 2017, §3). No per-gear, per-stage or
 per-case factor. Everything else the paper reports is then a prediction
-(:mod:`gearloss_core.validation`).
+(:mod:`gearloss_core.analysis.validation`).
 
 With two targets and up to three parameters the fit is regularised: the objective is the sum of
 squared log-errors of the two totals plus a small penalty on each parameter's log-distance from
@@ -35,13 +35,13 @@ import numpy as np
 import scipy.optimize
 import scipy.stats
 
-from .chain import TransmissionModel
-from .extras import require
-from .models import CALIBRATION_FILE, load_calibration
-from .registry import LOSS_MODELS, get_loss_model
-from .transmission import gear_label, load_transmission, parse_gear
+from ..chain import TransmissionModel
+from ..extras import require
+from ..losses.models import CALIBRATION_FILE, load_calibration
+from ..losses.registry import LOSS_MODELS, get_loss_model
+from ..gearbox.transmission import gear_label, load_transmission, parse_gear
 
-from .units import RPM
+from ..units import RPM
 TARGETS_W = {2: 465.0, 7: 129.0}
 POINT = dict(torque_nm=150.0, speed_rpm=2250.0, oil_c=90.0)
 
@@ -96,10 +96,10 @@ def fit(start: dict[str, float], bounds: dict[str, tuple[float, float]], *,
 
 
 def write_calibration(result: dict, path: Path | None = None) -> Path:
-    path = path or Path(__file__).parent / "data" / CALIBRATION_FILE
+    path = path or Path(__file__).parents[1] / "data" / CALIBRATION_FILE
     lines = [
         "# Fitted global parameters of the default 'ehl' loss model.",
-        "# Written by `gearloss calibrate` (gearloss_core/calibration.py). Fitted ONLY to the",
+        "# Written by `gearloss calibrate` (gearloss_core/analysis/calibration.py). Fitted ONLY to the",
         "# paper's totals at 150 N·m / 2250 rpm / 90 °C: G2 465 W, G7 129 W.",
         f"# date = {date.today().isoformat()}",
         "",
@@ -404,7 +404,7 @@ def calibrate_to_data(data: CalibrationData, params=None, *, model: str = DEFAUL
     start = {**DEFAULT_START, **stored, **(start or {})}
     for n in names:
         if n not in start:
-            from .registry import get_loss_model
+            from ..losses.registry import get_loss_model
             start[n] = float(getattr(get_loss_model(model, **fixed), n))
     pred = _Predictor(data, model, fixed, transmission, scope)
     y = measured_loss(data, pred.tm)
@@ -534,7 +534,7 @@ def calibration_toml(res: dict) -> str:
     """The calibration file's text (TOML): data hash, parameters, intervals, fit statistics."""
     lines = ["# gearloss calibration to measured losses (gearloss calibrate --data).",
              "# Load with `--calibration FILE` (CLI, analyzer), node parameter calibration_file,",
-             "# or gearloss_core.calibration.model_from_calibration(FILE).",
+             "# or gearloss_core.analysis.calibration.model_from_calibration(FILE).",
              "", "[calibration]",
              f"date = {_toml_value(date.today().isoformat())}",
              f"data_file = {_toml_value(Path(res['data_file']).name if res['data_file'] else '')}",

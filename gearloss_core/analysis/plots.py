@@ -11,12 +11,12 @@ from typing import Sequence
 
 import numpy as np
 
-from .chain import LossMap
-from .extras import require
-from .powerflow import PowerFlowResult
-from .transmission_data import gear_label
+from ..chain import LossMap
+from ..extras import require
+from ..evaluation.powerflow import PowerFlowResult
+from ..gearbox.transmission_data import gear_label
 
-from .units import RPM
+from ..units import RPM
 
 
 def _pyplot():

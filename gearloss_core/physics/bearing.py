@@ -19,7 +19,7 @@ import numpy as np
 from .ehl import (film_thickness_pan_hamrock,
                   rolling_loss_density, rolling_traction_goksem_hargreaves)
 
-from .units import RPM
+from ..units import RPM
 
 #: Palmgren line-contact deflection constant, δ = 3.84e-5 Q^0.9 / l^0.8 (δ in mm, Q in N, l in mm)
 #: per roller–race contact (Palmgren; quoted in Harris & Kotzalas, *Rolling Bearing Analysis*,
@@ -196,7 +196,7 @@ def ehl_race_rolling_loss(roller_loads, roller_length, u_roll, radius_inner, rad
     Notes
     -----
     Ψ = f_l (u1 + u2) = 2 f_l u_r per unit length with the Goksem–Hargreaves f_l
-    (:func:`gearloss_core.ehl.rolling_traction_goksem_hargreaves`), w = l.
+    (:func:`gearloss_core.physics.ehl.rolling_traction_goksem_hargreaves`), w = l.
 
     References
     ----------

@@ -1,6 +1,6 @@
 """The data model of a transmission: gears, planet bearings, meshes, planetary stages (simple,
 double-planet, compound), shift elements, operating limits, the :class:`Transmission` itself, and
-gear names. Frozen dataclasses in SI units; :mod:`gearloss_core.transmission` reads them from
+gear names. Frozen dataclasses in SI units; :mod:`gearloss_core.gearbox.transmission` reads them from
 TOML files and checks them.
 
 Member names follow the paper's notation *i m* (Janakiraman, Kahraman & Talbot 2017, §2.1): a role
@@ -162,7 +162,7 @@ class Stage:
 class ClutchDrag:
     """Drag data of a wet multi-plate shift element when it is open (SI units).
 
-    Used by :func:`gearloss_core.drag.open_clutch_drag_torque`.
+    Used by :func:`gearloss_core.physics.drag.open_clutch_drag_torque`.
     """
 
     interfaces: int  #: friction interfaces (oil films) in the pack

@@ -9,14 +9,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cli, exports
-from ._version import __version__
-from .chain import LossMap
-from .extras import require
-from .outputs import atomic_output_dir
-from .transmission_data import gear_label, parse_gear
+from .. import cli
+from ..analysis import exports
+from .._version import __version__
+from ..chain import LossMap
+from ..extras import require
+from ..outputs import atomic_output_dir
+from ..gearbox.transmission_data import gear_label, parse_gear
 
-from .units import RPM
+from ..units import RPM
 
 
 #: Default ``--max-points`` of ``gearloss map`` (grid points summed over all gears). Output is
@@ -161,7 +162,7 @@ def cmd_map(args) -> int:
             exports.write_mat(staging / "loss_maps.mat", maps, oil_temperature_c=args.oil_temp_c,
                               loss_model=str(model.loss_model.name), transmission=trans.name)
         if args.plot:
-            from .plots import plot_loss_maps
+            from ..analysis.plots import plot_loss_maps
 
             plot_loss_maps(maps, staging / "loss_maps.png",
                            title=f"{trans.name} — {model.loss_model.name}, "
@@ -220,7 +221,7 @@ def cmd_breakdown(args) -> int:
                                             r.seal_loss[0])]
                     + [drag[e] for e in elements])
         if args.plot:
-            from .plots import plot_breakdown
+            from ..analysis.plots import plot_breakdown
 
             plot_breakdown(results, staging / "breakdown.png",
                            title=f"{model.loss_model.name}: {args.torque_nm:g} N·m, "

@@ -32,7 +32,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .geometry import MeshGeometry, transverse_radii_of_curvature
+from ..gearbox.geometry import MeshGeometry, transverse_radii_of_curvature
 
 #: Default number of segments per contact line (K) and of mesh positions per cycle (L); chosen by
 #: the convergence study in ``tests/test_contact.py`` (doubling both changes the loss proxies of
@@ -259,7 +259,7 @@ def contact_grid(geometry: MeshGeometry, segments: int = DEFAULT_SEGMENTS,
     Parameters
     ----------
     geometry : MeshGeometry
-        From :func:`gearloss_core.geometry.mesh_geometry`.
+        From :func:`gearloss_core.gearbox.geometry.mesh_geometry`.
     segments : int, default :data:`DEFAULT_SEGMENTS`
         K. Each contact line (its part inside the zone of action) is split at the pitch line
         (where the sliding velocity changes sign) and each of the two parts is cut into K equal

@@ -2,11 +2,11 @@
 
 Every result the paper reports (§3, Figs. 3–6) is computed with the chosen loss model and
 compared with the paper's value or trend. Only the two totals at 150 N·m / 2250 rpm / 90 °C (G2 465 W, G7 129 W) may have
-been used to fit the default model's global parameters (see :mod:`gearloss_core.calibration`);
+been used to fit the default model's global parameters (see :mod:`gearloss_core.analysis.calibration`);
 everything else is a prediction and is reported as it comes out, pass or miss.
 
-Cross-checks at the same points: ISO/TR 14179-2 mesh loss (:mod:`gearloss_core.iso14179`) and
-Palmgren/SKF planet-bearing loss (:mod:`gearloss_core.bearing`), from the same power flow.
+Cross-checks at the same points: ISO/TR 14179-2 mesh loss (:mod:`gearloss_core.physics.iso14179`) and
+Palmgren/SKF planet-bearing loss (:mod:`gearloss_core.physics.bearing`), from the same power flow.
 """
 
 from __future__ import annotations
@@ -16,12 +16,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .chain import TransmissionModel
-from .registry import DEFAULT_LOSS_MODEL
-from .powerflow import DEFAULT_LOSS_ALLOCATION
-from .transmission import Transmission, gear_label, load_transmission
+from ..chain import TransmissionModel
+from ..losses.registry import DEFAULT_LOSS_MODEL
+from ..evaluation.powerflow import DEFAULT_LOSS_ALLOCATION
+from ..gearbox.transmission import Transmission, gear_label, load_transmission
 
-from .units import RPM
+from ..units import RPM
 PAPER_POINT = dict(torque_nm=150.0, speed_rpm=2250.0, oil_c=90.0)
 #: The paper models the load-dependent losses only: validation compares like with like.
 PAPER_SCOPE = "load-dependent"
@@ -48,7 +48,7 @@ class Item:
 @dataclass
 class ValidationReport:
     model: str
-    loss_allocation: str = DEFAULT_LOSS_ALLOCATION  #: of the power flow (gearloss_core.powerflow)
+    loss_allocation: str = DEFAULT_LOSS_ALLOCATION  #: of the power flow (gearloss_core.evaluation.powerflow)
     items: list[Item] = field(default_factory=list)
     per_gear: dict = field(default_factory=dict)
 
@@ -88,10 +88,10 @@ def cross_checks(transmission: Transmission, results: dict, oil_c: float) -> dic
     "skf_bearing_w"}}``. Lubricant: the paper's ATF. The bearing cross-checks use the planet speed relative to the carrier and the radial load of
     loaded stages only (the convention of the power flow's default).
     """
-    from . import bearing
-    from . import iso14179
-    from .geometry import mesh_geometry
-    from .lubricant import PAPER_ATF
+    from ..physics import bearing
+    from ..physics import iso14179
+    from ..gearbox.geometry import mesh_geometry
+    from ..gearbox.lubricant import PAPER_ATF
 
     eta = float(PAPER_ATF.dynamic_viscosity(oil_c))
     nu = float(PAPER_ATF.kinematic_viscosity(oil_c))

@@ -18,7 +18,7 @@ import numpy as np
 
 from .lossmodel import (BearingLoss, BearingOperatingState, LossModel, MeshLoss,
                         MeshOperatingState)
-from .transmission_data import Mesh, PlanetBearing, Stage
+from ..gearbox.transmission_data import Mesh, PlanetBearing, Stage
 
 #: Default efficiency of one loaded mesh, each kind: a typical value of a ground, well-lubricated
 #: spur or helical mesh at full load (textbook range about 0.98–0.995, e.g. Niemann & Winter,
@@ -44,9 +44,9 @@ class ConstantEfficiencyModel(LossModel):
     Notes
     -----
     The solver passes the torque τ_a the mesh's tooth force exerts on gear a and the carrier-frame
-    speed ω'_a (:class:`~gearloss_core.lossmodel.MeshOperatingState`). It applies each mesh loss
+    speed ω'_a (:class:`~gearloss_core.losses.lossmodel.MeshOperatingState`). It applies each mesh loss
     as a loss torque on the driving gear (Eqs. 11a/11b of Janakiraman et al. 2017, or the
-    carrier-frame couple, see :mod:`gearloss_core.powerflow`), outside the tooth force, so
+    carrier-frame couple, see :mod:`gearloss_core.evaluation.powerflow`), outside the tooth force, so
     |τ_a ω'_a| is the power the mesh delivers to the driven gear, P_out. With P_in = P_out + P̂
     and P_out = η P_in:
 

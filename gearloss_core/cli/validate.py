@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cli
-from .transmission import load_transmission
+from .. import cli
+from ..gearbox.transmission import load_transmission
 
 
 def cmd_validate(args) -> int:
-    from .validation import per_gear_table, validate
+    from ..analysis.validation import per_gear_table, validate
 
     trans = load_transmission(args.transmission)
     rep = validate(args.model or cli.DEFAULT_LOSS_MODEL, trans,
@@ -36,7 +36,7 @@ def cmd_calibrate(args) -> int:
     ``ehl`` defaults."""
     from importlib import resources
 
-    from . import calibration as cal
+    from ..analysis import calibration as cal
 
     trans = load_transmission(args.transmission)
     if args.write:
@@ -122,7 +122,7 @@ def format_calibration(res: dict) -> str:
 
 
 def cal_losses():
-    from .calibration import ROBUST_LOSSES
+    from ..analysis.calibration import ROBUST_LOSSES
 
     return ROBUST_LOSSES
 

@@ -5,7 +5,7 @@ The paper (Janakiraman, Kahraman & Talbot 2017) models only the load-dependent l
 meshes and planet bearings; these functions give the load-independent part that a real automatic
 transmission adds (DESIGN: "load-independent losses"). All functions are pure, vectorised over
 numpy arrays and SI in/out; the bearing no-load drag is Palmgren's M0 in
-:mod:`gearloss_core.bearing` (:func:`~gearloss_core.bearing.palmgren_torques`, SI).
+:mod:`gearloss_core.physics.bearing` (:func:`~gearloss_core.physics.bearing.palmgren_torques`, SI).
 
 Open wet clutch drag (laminar lubrication model with centrifugal inertia)
 --------------------------------------------------------------------------
@@ -242,7 +242,7 @@ groove_factor, air_viscosity : array_like
     The equations of :func:`open_clutch_drag_torque` and :func:`wetted_outer_radius`,
     regrouped: Q/(scale r_i²) = (Q/N) ν/(π K h³ r_i²) with ν = μ/ρ, and
     T = (N π Δω/(2h)) [φ_g μ (r_e⁴ − r_i⁴) + μ_air (r_o⁴ − r_e⁴)]. Used by the film-temperature
-    solve (:meth:`gearloss_core.spinloss.SpinLossModel.open_elements_drag`), which evaluates the
+    solve (:meth:`gearloss_core.losses.spinloss.SpinLossModel.open_elements_drag`), which evaluates the
     drag at many temperatures for the same gaps.
     """
 
@@ -426,5 +426,5 @@ EFFECTIVE_TEMPERATURE_FACTOR = 0.5
 
 #: Specific heat of the ATF, J/(kg·K). Not given by the paper; mineral-oil based fluids have
 #: 1.9–2.1 kJ/(kg·K) at 40–100 °C (e.g. Hamrock, Schmid & Jacobson 2004, ch. 4 tables): an
-#: assumption, a parameter of :class:`gearloss_core.spinloss.SpinLossModel`.
+#: assumption, a parameter of :class:`gearloss_core.losses.spinloss.SpinLossModel`.
 OIL_HEAT_CAPACITY = 2000.0

@@ -1,7 +1,7 @@
 """Loss evaluators: the exact power-flow solver and the loss table behind one interface.
 
-Layer: above the solver (:mod:`gearloss_core.powerflow`) and the tables
-(:mod:`gearloss_core.losstable`), below the :class:`~gearloss_core.chain.TransmissionModel`
+Layer: above the solver (:mod:`gearloss_core.evaluation.powerflow`) and the tables
+(:mod:`gearloss_core.evaluation.losstable`), below the :class:`~gearloss_core.chain.TransmissionModel`
 facade. Both evaluators answer a *sample series* — arrays of gears, input speeds, input torques
 and oil temperatures, as a drive cycle, a ROS callback's queue or a loss map gives them — with
 per-component loss arrays in a :class:`SampleLosses`:
@@ -14,11 +14,11 @@ per-component loss arrays in a :class:`SampleLosses`:
 loss was computed). The table answers inside its domain; outside it, the exact solver does. In
 scope "total" the table interpolates the load-dependent components (solved with the drag
 torques in the power flow) and the open elements' drag (its per-gear drag tabulation,
-:class:`~gearloss_core.losstable.ElementDragTable`, aligned to the drag's regime boundaries);
+:class:`~gearloss_core.evaluation.losstable.ElementDragTable`, aligned to the drag's regime boundaries);
 the other load-independent parts (bearing no-load drag, seals) are closed forms in speed and
 oil temperature, evaluated per point (:class:`SpinPlan`). A table without drag tabulation (or a
 speed outside it) leaves all load-independent parts to the exact evaluation
-(:meth:`ExactEvaluator.spin_columns`; see :mod:`gearloss_core.losstable`).
+(:meth:`ExactEvaluator.spin_columns`; see :mod:`gearloss_core.evaluation.losstable`).
 """
 
 from __future__ import annotations
@@ -28,14 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lossmodel import LossModel
+from ..losses.lossmodel import LossModel
 from .losstable import SPIN_PREFIX, ComponentLayout, ElementDragTable, LossTable
 from .powerflow import (DEFAULT_LOSS_ALLOCATION, DEFAULT_MAX_ITERATIONS,
                         DEFAULT_TORQUE_TOLERANCE, GearTrain, PowerFlowResult)
-from .spinloss import SpinLossModel
-from .transmission_data import Transmission
-from .units import RPM
-from .validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency
+from ..losses.spinloss import SpinLossModel
+from ..gearbox.transmission_data import Transmission
+from ..units import RPM
+from ..gearbox.validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency
 
 EXACT = "exact"
 TABLE = "table"
@@ -73,7 +73,7 @@ class SampleLosses:
     #: element is engaged in the sample's gear (or no loss was computed)
     element_slip: np.ndarray | None = None
     #: bool: the gear is held only by overrunning one-way clutches (exact solver: no torque
-    #: transmitted; :class:`~gearloss_core.powerflow.PowerFlowResult` ``freewheeling``); False where
+    #: transmitted; :class:`~gearloss_core.evaluation.powerflow.PowerFlowResult` ``freewheeling``); False where
     #: not known (table samples)
     freewheeling: np.ndarray | None = None
     status: np.ndarray | None = None  #: uint8 validity Status per sample (maps; else None)
@@ -99,7 +99,7 @@ class SampleLosses:
     @property
     def efficiency(self) -> np.ndarray:
         """P_out/P_in in drive, P_in/P_out in coast; NaN where undefined (the rule of
-        :func:`gearloss_core.validity.efficiency`)."""
+        :func:`gearloss_core.gearbox.validity.efficiency`)."""
         return efficiency(self.input_power, self.output_power, self.min_power_for_efficiency)
 
     def component(self, name: str) -> np.ndarray:
@@ -120,7 +120,7 @@ class SampleLosses:
         """W: the ``part`` ("sliding" or "rolling") loss of all meshes of a stage whose kind is
         in ``kinds`` ("sun_planet", "planet_planet", "ring_planet"; a name or a tuple). A
         compound (Ravigneaux) stage has several meshes of one kind, keyed ``kind:a-b``
-        (:func:`gearloss_core.transmission_data.mesh_key`): all of them are summed."""
+        (:func:`gearloss_core.gearbox.transmission_data.mesh_key`): all of them are summed."""
         kinds = (kinds,) if isinstance(kinds, str) else tuple(kinds)
         return self.components[:, self.layout.mesh_kind_columns(stage, kinds, part)].sum(axis=1)
 
@@ -357,15 +357,15 @@ class SpinPlan:
 
     Within a gear every relative speed is c ω_I with a constant c, and which planet bearings
     get Palmgren M0 depends only on which stages the lossless flow loads (the case;
-    :mod:`gearloss_core.spinloss`). The plan takes c, the parts that lose and their data from
+    :mod:`gearloss_core.losses.spinloss`). The plan takes c, the parts that lose and their data from
     one exact evaluation at ω_I = 1 rad/s (:meth:`GearTrain.spin_losses`, the solver's code
     path: the same parts, the same idle-shaft rule) and evaluates
 
     - open elements: P = (τ_e/ω_I) ω_I |c_e ω_I|, τ_e/ω_I from the gear's
-      :class:`~gearloss_core.losstable.ElementDragTable`;
+      :class:`~gearloss_core.evaluation.losstable.ElementDragTable`;
     - planet and support bearings: P = z_p M0(ν, n) |c ω_I|, n = |c ω_I| in rpm, Palmgren's
       M0 = 1e-7 f0 (ν n)^(2/3) d_m³ for ν n ≥ 2000 (ν in mm²/s), 160e-7 f0 d_m³ below
-      (N·mm, d_m in mm; :func:`gearloss_core.bearing.palmgren_moments`; A. Palmgren, *Ball and
+      (N·mm, d_m in mm; :func:`gearloss_core.physics.bearing.palmgren_moments`; A. Palmgren, *Ball and
       Roller Bearing Engineering*, 3rd ed. (1959)), z_p the planets of the stage (1 for a
       support bearing);
     - seals: P = τ_s |c ω_I| (constant friction torque).
@@ -458,7 +458,7 @@ class SpinPlan:
 
 
 class TableEvaluator:
-    """Losses from a :class:`~gearloss_core.losstable.LossTable` where it covers the sample,
+    """Losses from a :class:`~gearloss_core.evaluation.losstable.LossTable` where it covers the sample,
     from the exact solver elsewhere (or everywhere if ``table`` is None: a configuration
     without a table, e.g. overridden roughness)."""
 

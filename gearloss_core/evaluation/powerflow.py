@@ -105,13 +105,13 @@ from typing import Any, cast
 import numpy as np
 import scipy.linalg
 
-from .geometry import mesh_transverse_geometry, planet_centres
-from .lossmodel import (BearingLoss, BearingOperatingState, LossModel, MeshLoss,
+from ..gearbox.geometry import mesh_transverse_geometry, planet_centres
+from ..losses.lossmodel import (BearingLoss, BearingOperatingState, LossModel, MeshLoss,
                         MeshOperatingState)
-from .spinloss import SpinLosses, SpinLossModel
-from .transmission_data import (Mesh, Stage, Transmission, TransmissionError, gear_label,
+from ..losses.spinloss import SpinLosses, SpinLossModel
+from ..gearbox.transmission_data import (Mesh, Stage, Transmission, TransmissionError, gear_label,
                                 mesh_key)
-from .validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency
+from ..gearbox.validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency
 
 #: Default convergence threshold ε_T of the power-flow iteration on the torques (paper §2.3), N·m.
 #: The torque change falls ~250× per iteration; at 1e-5 N·m the losses agree with a 1e-7 N·m
@@ -532,7 +532,7 @@ class GearTrain:
             couples (Eq. 11b) and bearing couples (Eq. 10) are the same in both.
         spin_loss_model : SpinLossModel, optional
             Load-independent losses (open-clutch and brake drag, bearing no-load drag, seals;
-            :mod:`gearloss_core.spinloss`), added as loss torques between the members they act
+            :mod:`gearloss_core.losses.spinloss`), added as loss torques between the members they act
             between. ``None`` (default) is the paper's scope: load-dependent losses only.
 
         Returns
@@ -627,7 +627,7 @@ class GearTrain:
         """The load-independent losses :meth:`solve` adds at these points (input speed rad/s,
         input torque N·m, oil °C; arrays), without the power flow: they depend on the speeds,
         the oil temperature and on which stages the lossless flow loads (planet-bearing M0,
-        :mod:`gearloss_core.spinloss`), all known before the iteration. Same code as the solve,
+        :mod:`gearloss_core.losses.spinloss`), all known before the iteration. Same code as the solve,
         so the same values; the table evaluator adds them to its interpolated load-dependent
         losses."""
         w_in, t_in, temp = (np.array(a, dtype=float) for a in np.broadcast_arrays(
@@ -646,7 +646,7 @@ class GearTrain:
 
     def _drag_torques(self, spin_model, shaft_speed, rel, temp, active, lossless: bool,
                       unloaded_stage_bearing_loss: bool, loss_torques: bool = True):
-        """Load-independent losses (:mod:`gearloss_core.spinloss`) and their loss torques per
+        """Load-independent losses (:mod:`gearloss_core.losses.spinloss`) and their loss torques per
         member: each part's drag torque acts on its two members, equal and opposite, opposing
         their relative motion (a part with one member: against the housing, whose reaction
         is outside the balance); the planet-bearing no-load torque is a couple on the planet
@@ -901,7 +901,7 @@ class GearTrain:
 
     @staticmethod
     def _planet_positions(st: Stage) -> dict[str, np.ndarray]:
-        """Planet centres in the carrier frame (m), :func:`~gearloss_core.geometry.
+        """Planet centres in the carrier frame (m), :func:`~gearloss_core.gearbox.geometry.
         planet_centres`; called once per gear by :attr:`_planet_force_terms`."""
         return {m: np.array(xy) for m, xy in planet_centres(st).items()}
 
@@ -1139,7 +1139,7 @@ SOLVE_BLOCK_POINTS = 128
 
 def _deferred_mesh_losses(prepared, tangential_force, torque_a):
     """(sliding, rolling, outputs) of a prepared mesh-loss evaluator, with ``outputs()`` giving
-    (min_film_parameter, mean_friction_coefficient) (:meth:`~gearloss_core.lossmodel.
+    (min_film_parameter, mean_friction_coefficient) (:meth:`~gearloss_core.losses.lossmodel.
     PreparedMeshLosses.evaluate_losses`; an evaluator with ``evaluate`` only gets them
     computed at once)."""
     deferred = getattr(prepared, "evaluate_losses", None)
@@ -1470,7 +1470,7 @@ class PowerFlowResult:
     #: validity Status per point (uint8) and its text; set by TransmissionModel (None here)
     status: np.ndarray | None = None
     reason: np.ndarray | None = None
-    #: efficiency is NaN below this |P_in|, W (gearloss_core.validity.efficiency)
+    #: efficiency is NaN below this |P_in|, W (gearloss_core.gearbox.validity.efficiency)
     min_power_for_efficiency: float = DEFAULT_MIN_POWER_FOR_EFFICIENCY
 
     @property
@@ -1540,7 +1540,7 @@ class PowerFlowResult:
     @property
     def efficiency(self) -> np.ndarray:
         """P_out/P_in in drive, P_in/P_out in coast; NaN where undefined (the rule of
-        :func:`gearloss_core.validity.efficiency`: |P_in| below ``min_power_for_efficiency``, or
+        :func:`gearloss_core.gearbox.validity.efficiency`: |P_in| below ``min_power_for_efficiency``, or
         a loss exceeding the transmitted power)."""
         return efficiency(self.input_power, self.output_power, self.min_power_for_efficiency)
 

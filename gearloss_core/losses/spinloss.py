@@ -1,7 +1,7 @@
 """Load-independent (spin) losses of a transmission in one gear: open-clutch and brake drag, bearing
 no-load drag, seals — evaluated from the member speeds the kinematics gives.
 
-The physics is in :mod:`gearloss_core.drag`; this module decides *which* parts lose *what* in a
+The physics is in :mod:`gearloss_core.physics.drag`; this module decides *which* parts lose *what* in a
 gear and returns, per part, the drag torque and the pair of members it acts between. The power-flow
 solver turns them into loss torques (equal and opposite on the two members, or against the
 housing), so that the torque and the energy balance stay exact. Spin losses do not depend on the
@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import bearing as brg
-from . import drag as dg
-from .lubricant import PAPER_ATF, Lubricant
+from ..physics import bearing as brg
+from ..physics import drag as dg
+from ..gearbox.lubricant import PAPER_ATF, Lubricant
 
 #: Scopes of the loss accounting (``TransmissionModel(scope=...)``, CLI ``--scope``).
 SCOPES = ("total", "load-dependent")
@@ -115,20 +115,20 @@ class SpinLossModel:
         Palmgren f0 of the planet bearings.
     planet_bearing_no_load : {"unmodelled", "all", "none"}, default "unmodelled"
         Where Palmgren M0 is added to planet bearings (module docstring: double counting).
-    air_viscosity : float, default :data:`gearloss_core.drag.AIR_VISCOSITY`
+    air_viscosity : float, default :data:`gearloss_core.physics.drag.AIR_VISCOSITY`
         Viscosity of the gas in the unwetted part of an open clutch gap, Pa·s.
     film_heating : bool, default True
         Evaluate the oil of an open clutch at its effective film temperature
-        T_f = T_in + k ΔT(T_f), ΔT = P/(ρ c_p Q) (:func:`gearloss_core.drag.film_temperature_rise`)
+        T_f = T_in + k ΔT(T_f), ΔT = P/(ρ c_p Q) (:func:`gearloss_core.physics.drag.film_temperature_rise`)
         instead of at the inlet temperature. Without it a flooded gap at high slip (cold oil,
         small clearance) dissipates more than its cooling flow can carry away (ΔT of hundreds
         of K): outside the isothermal model. P(T_f) falls with T_f, so the root is unique
         (solved to :data:`HEATING_TOLERANCE_K`, see :meth:`open_elements_drag`). The plates'
         heat conduction is neglected: the heating is an upper bound.
-    heat_capacity : float, default :data:`gearloss_core.drag.OIL_HEAT_CAPACITY`
+    heat_capacity : float, default :data:`gearloss_core.physics.drag.OIL_HEAT_CAPACITY`
         c_p of the oil, J/(kg·K).
     effective_temperature_factor : float, default 0.5
-        k (:data:`gearloss_core.drag.EFFECTIVE_TEMPERATURE_FACTOR`).
+        k (:data:`gearloss_core.physics.drag.EFFECTIVE_TEMPERATURE_FACTOR`).
     """
 
     def __init__(self, lubricant: Lubricant | None = None, *,
@@ -157,7 +157,7 @@ class SpinLossModel:
 
     def clutch_drag(self, drag, omega_1, omega_2, temperature_c):
         """Drag torque (N·m), wetted radius (m) and effective film temperature (°C) of an open
-        element with :class:`~gearloss_core.transmission.ClutchDrag` data."""
+        element with :class:`~gearloss_core.gearbox.transmission.ClutchDrag` data."""
         t_in = np.asarray(temperature_c, dtype=float)
         shape = np.broadcast_shapes(np.shape(omega_1), np.shape(omega_2), t_in.shape)
         w1, w2, t = (np.broadcast_to(np.asarray(a, dtype=float), shape).ravel()
@@ -220,8 +220,8 @@ class SpinLossModel:
         Notes
         -----
         T_f solves T_f = T_in + k ΔT(T_f), ΔT = P(T_f)/(ρ c_p Q)
-        (:func:`gearloss_core.drag.film_temperature_rise`, Raimondi & Boyd 1958), P the drag
-        power of :func:`gearloss_core.drag.open_clutch_drag_torque` at T_f, converged to
+        (:func:`gearloss_core.physics.drag.film_temperature_rise`, Raimondi & Boyd 1958), P the drag
+        power of :func:`gearloss_core.physics.drag.open_clutch_drag_torque` at T_f, converged to
         |T_in + k ΔT(T_f) − T_f| ≤ :data:`HEATING_TOLERANCE_K` (wetted gaps: safeguarded
         Newton; dry gaps: closed form).
         """
@@ -258,15 +258,15 @@ class SpinLossModel:
         Notes
         -----
         ΔT(T) = P(T)/(ρ(T) c_p Q) with P the drag power at the oil state (μ, ρ) of T
-        (:func:`gearloss_core.drag.film_temperature_rise`, Raimondi & Boyd 1958). P falls
+        (:func:`gearloss_core.physics.drag.film_temperature_rise`, Raimondi & Boyd 1958). P falls
         with T wherever the film wets the gap (μ falls, the pumping flow grows and r_e
         shrinks) and is constant in a dry gap (air shear; it stays dry when warmer); 1/ρ rises
         slowly with T (thermal expansion a), so f falls (slope ≤ −(1 − k ΔT a/(1 − a (T −
         15 °C))) < 0) and its root is unique. The bracket starts at [T_in, T_in + k ΔT(T_in)]
         and is widened upwards while f > 0 at its upper end (a dry or nearly dry gap, where
         only ρ changes). Newton's method on f with the analytic f'(T) = k ΔT (d ln P/dT −
-        d ln ρ/dT) − 1 (d ln P/dT from :meth:`gearloss_core.drag.OpenClutchGaps.torque_slope`,
-        d ln μ/dT = −β of :meth:`gearloss_core.lubricant.Lubricant.temperature_viscosity`),
+        d ln ρ/dT) − 1 (d ln P/dT from :meth:`gearloss_core.physics.drag.OpenClutchGaps.torque_slope`,
+        d ln μ/dT = −β of :meth:`gearloss_core.gearbox.lubricant.Lubricant.temperature_viscosity`),
         started at the upper end and kept inside the bracket: a bisection where the Newton
         step leaves the bracket or the previous step did not halve |f| (the safeguard of
         W. H. Press et al., *Numerical Recipes*, 3rd ed. (2007), §9.4, ``rtsafe``; P(T) has
@@ -355,7 +355,7 @@ class SpinLossModel:
 
         Notes
         -----
-        With ρ(T) = ρ15 [1 − a (T − 15 °C)] (:meth:`gearloss_core.lubricant.Lubricant.density`)
+        With ρ(T) = ρ15 [1 − a (T − 15 °C)] (:meth:`gearloss_core.gearbox.lubricant.Lubricant.density`)
         the film-temperature equation x = k P/(ρ(T_in + x) c_p Q), x = T_f − T_in, is the
         quadratic a x² − b x + C = 0 with b = 1 − a (T_in − 15 °C) and C = k P/(ρ15 c_p Q);
         its smaller root x = 2C/(b + √(b² − 4aC)) (the form without cancellation; x = C/b for

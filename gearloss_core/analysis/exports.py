@@ -22,9 +22,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .transmission_data import gear_label
+from ..gearbox.transmission_data import gear_label
 
-from .units import RPM
+from ..units import RPM
 
 VTLM_HEADER = ("Input Speed [rpm]", "Input Torque [Nm]", "Torque Loss [Nm]")
 

@@ -10,7 +10,7 @@ Contract
   (rad/s), input torque magnitude ≤ ``max_input_torque`` (N·m, drive and coast), oil temperature
   in ``[min_oil_temperature_c, max_oil_temperature_c]`` (°C). Speed and torque limits come from
   the ``[limits]`` table of the transmission file, the temperature domain from the lubricant model
-  (:attr:`gearloss_core.lubricant.Lubricant.min_temperature_c` / ``max_temperature_c``, where its
+  (:attr:`gearloss_core.gearbox.lubricant.Lubricant.min_temperature_c` / ``max_temperature_c``, where its
   viscosity fit is valid); see :meth:`OperatingLimits.for_transmission`.
 * **Scalar calls** with bad input raise :class:`OperatingPointError` (a ``ValueError``) whose
   message names the quantity, the value and the limit. **Array calls** never raise for bad
@@ -23,7 +23,7 @@ Contract
   oil temperature range.
 * **Efficiency** (:func:`efficiency`): ``P_out/P_in`` in drive (``P_in > 0``), ``P_in/P_out`` in
   coast (``P_in < 0``: the output drives the input, e.g. engine braking; with the sign convention
-  of :class:`~gearloss_core.powerflow.PowerFlowResult` both powers are then negative and the ratio
+  of :class:`~gearloss_core.evaluation.powerflow.PowerFlowResult` both powers are then negative and the ratio
   is again "power delivered / power supplied"). It is NaN — the sample stays valid, efficiency
   is simply undefined — when ``|P_in| < min_power_for_efficiency`` or when the loss exceeds the
   power entering the transmission (the two ends have opposite power signs: both feed power in).
@@ -45,7 +45,7 @@ from typing import Iterable
 
 import numpy as np
 
-from .units import KELVIN, RPM
+from ..units import KELVIN, RPM
 
 
 class OperatingPointError(ValueError):
@@ -185,7 +185,7 @@ class OperatingLimits:
         Highest valid input torque magnitude (drive and coast), N·m.
     min_oil_temperature_c, max_oil_temperature_c : float, default -40, 150
         Valid oil temperature domain, °C (the paper ATF's Walther fit, see
-        :class:`~gearloss_core.lubricant.Lubricant`).
+        :class:`~gearloss_core.gearbox.lubricant.Lubricant`).
     min_power_for_efficiency : float, default 1.0
         Efficiency is NaN when ``|P_in|`` is below this, W.
     min_input_speed : float, default 0

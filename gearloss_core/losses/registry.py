@@ -1,8 +1,8 @@
 """The registry of loss models by name (in the manner of pvlib's model names).
 
-``"none"`` is the lossless :class:`~gearloss_core.lossmodel.LossModel`; the contact models of
-:mod:`gearloss_core.models` (``"ehl"``, ``"ehl-uncalibrated"``, ``"paper"``, ``"xu2007"``) and
-:mod:`gearloss_core.constant_efficiency` (``"constant-efficiency"``) are registered here. Further
+``"none"`` is the lossless :class:`~gearloss_core.losses.lossmodel.LossModel`; the contact models of
+:mod:`gearloss_core.losses.models` (``"ehl"``, ``"ehl-uncalibrated"``, ``"paper"``, ``"xu2007"``) and
+:mod:`gearloss_core.losses.constant_efficiency` (``"constant-efficiency"``) are registered here. Further
 models can be added with :func:`register_loss_model`. The model modules themselves know nothing of
 the registry, so that it sits above them and the solver below it (layers point one way).
 """
@@ -11,10 +11,11 @@ from __future__ import annotations
 
 from typing import Callable
 
-from . import constant_efficiency, models
+from . import constant_efficiency
+from . import models
 from .lossmodel import LossModel
 
-#: The default loss model: the calibrated published-physics model of :mod:`gearloss_core.models`.
+#: The default loss model: the calibrated published-physics model of :mod:`gearloss_core.losses.models`.
 DEFAULT_LOSS_MODEL = "ehl"
 
 #: name -> ``factory(**params)`` -> LossModel.

@@ -1,0 +1,1 @@
+"""Transmission data, geometry, lubricant and the validity contract (the bottom layer: no physics)."""
