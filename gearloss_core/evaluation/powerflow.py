@@ -1133,8 +1133,11 @@ def _merge(values: list, idxs: list[np.ndarray], n: int):
 
 
 #: Operating points iterated together (bounds the loss model's per-segment arrays: ~150 contact
-#: segments per mesh and point; 128 points keep them at a few MB).
-SOLVE_BLOCK_POINTS = 128
+#: segments per mesh and point). Points iterate independently, so the block size does not change
+#: results (checked: identical losses and iteration counts at 32 and 128). 32 points keep a
+#: block's arrays in the CPU caches: the 8 × 32 × 32 map of benchmarks/bench_core.py took
+#: 2.0–2.1 s with blocks of 16–48 points against 2.3–2.4 s with 128 (one run, 2 cores).
+SOLVE_BLOCK_POINTS = 32
 
 
 def _deferred_mesh_losses(prepared, tangential_force, torque_a):
