@@ -554,7 +554,7 @@ def test_closed_form_spin_parts_on_both_sides_of_palmgrens_speed_limit(table_mod
             plan = ev.spin_plan(gear, 0)
             assert plan is not None and plan.bearings
             nu = float(lub.kinematic_viscosity(temp)) * 1e6
-            x = np.array([nu * c * w / RPM for _, c, _, _ in plan.bearings])
+            x = np.array([nu * c * w / RPM for _, c, _, _, _ in plan.bearings])
             got, _ = plan.evaluate(w, np.full(w.size, nu),
                                    np.full(w.size, math.log(float(lub.dynamic_viscosity(temp)))))
             exact, _ = table_model.exact.spin_columns(gear, w, np.zeros(w.size),

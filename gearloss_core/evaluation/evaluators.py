@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..losses.lossmodel import LossModel
+from ..physics import bearing as brg
 from .losstable import SPIN_PREFIX, ComponentLayout, ElementDragTable, LossTable
 from .powerflow import (DEFAULT_LOSS_ALLOCATION, DEFAULT_MAX_ITERATIONS,
                         DEFAULT_TORQUE_TOLERANCE, GearTrain, PowerFlowResult)
@@ -387,8 +388,8 @@ class SpinPlan:
         self.drag = drag
         #: (column, |c|, element index in the drag table) of each open element that drags
         self.elements: list[tuple[int, float, int]] = []
-        #: (column, |c|, planets (1: support bearing), 1e-3 f0 d_m³ with d_m in mm) per bearing
-        self.bearings: list[tuple[int, float, float, float]] = []
+        #: (column, |c|, planets (1: support bearing), Palmgren f0, d_m m) per bearing
+        self.bearings: list[tuple[int, float, float, float, float]] = []
         self.seals: list[tuple[int, float, float]] = []  #: (column, |c|, τ_s)
         names = drag.elements if drag is not None else ()
         stages = {key: st for st, _, key in model.gear_parts(tr, train.engaged)[1]}
@@ -409,9 +410,7 @@ class SpinPlan:
                     d_m, f0 = stages[name].bearing.pitch_diameter, model.planet_bearing_f0
                 else:
                     d_m, f0 = support[name].pitch_diameter, support[name].f0
-                # M0 in N·m at x = ν n: 1e-7 coef x^(2/3) (x ≥ 2000), else 160e-7 coef
-                dm3 = (d_m * 1e3) ** 3
-                self.bearings.append((k, c, float(part.branches), 1e-3 * f0 * dm3))
+                self.bearings.append((k, c, float(part.branches), float(f0), float(d_m)))
         #: (E,) rad/s per unit input speed: the element slips (NaN where engaged)
         self.slip = np.full(len(layout.open_elements), np.nan)
         for k, e in enumerate(layout.open_elements):
@@ -428,11 +427,11 @@ class SpinPlan:
             per_speed = self.drag.point(speed, z)
             for k, c, e in self.elements:
                 cols[k] = per_speed[e] * speed * (c * speed)
-        for k, c, mult, coef in self.bearings:
+        for k, c, mult, f0, d_m in self.bearings:
             w = c * speed
-            x = nu_cst * (w / RPM)
-            m0 = 1e-7 * coef * x ** (2.0 / 3.0) if x >= 2000.0 else 160e-7 * coef
-            cols[k] = mult * m0 * w if w > 0.0 else 0.0
+            if w > 0.0:   # M0 N·mm -> N·m
+                m0 = 1e-3 * brg.palmgren_m0_point(nu_cst * (w / RPM), f0, d_m * 1e3)
+                cols[k] = mult * m0 * w
         for k, c, tau in self.seals:
             cols[k] = tau * c * speed
         return cols, self.slip * speed
@@ -446,12 +445,10 @@ class SpinPlan:
             per_speed = self.drag.evaluate(speed, z)
             for k, c, e in self.elements:
                 cols[:, k] = per_speed[:, e] * speed * (c * speed)
-        for k, c, mult, coef in self.bearings:
+        for k, c, mult, f0, d_m in self.bearings:
             w = c * speed
-            x = nu_cst * (w / RPM)
-            m0 = np.where(x >= 2000.0, 1e-7 * coef * np.maximum(x, 0.0) ** (2.0 / 3.0),
-                          160e-7 * coef)
-            cols[:, k] = np.where(w > 0.0, mult * m0 * w, 0.0)
+            m0, _ = brg.palmgren_moments(0.0, w / RPM, nu_cst, d_m * 1e3, f0=f0)  # N·mm, 0 at rest
+            cols[:, k] = mult * 1e-3 * m0 * w
         for k, c, tau in self.seals:
             cols[:, k] = tau * c * speed
         return cols, speed[:, None] * self.slip

@@ -331,6 +331,22 @@ def skf_rolling_moment(radial_load, speed_rpm, nu_cst, pitch_diameter_mm, r1: fl
     return phi_ish * np.asarray(phi_rs) * g_rr * (nu * n) ** 0.6
 
 
+#: Palmgren's M0 law (:func:`palmgren_moments`, N·mm with ν in mm²/s, n in r/min, d_m in mm):
+#: coefficient for ν n at or above the limit, coefficient below it, and the limit.
+PALMGREN_M0_HIGH = 1e-7
+PALMGREN_M0_LOW = 160e-7
+PALMGREN_M0_NU_N_LIMIT = 2000.0
+
+
+def palmgren_m0_point(nu_n: float, f0: float, pitch_diameter_mm: float) -> float:
+    """Palmgren's M0 of :func:`palmgren_moments` at one point on Python floats (the loss
+    table's one-point path), N·mm; ``nu_n`` = ν n in mm²/s · r/min, > 0 (a moving bearing)."""
+    dm3 = pitch_diameter_mm ** 3
+    if nu_n >= PALMGREN_M0_NU_N_LIMIT:
+        return PALMGREN_M0_HIGH * f0 * nu_n ** (2.0 / 3.0) * dm3
+    return PALMGREN_M0_LOW * f0 * dm3
+
+
 def palmgren_moments(radial_load, speed_rpm, nu_cst, pitch_diameter_mm, f0=PALMGREN_F0,
                      f1=PALMGREN_F1):
     """Palmgren's load-independent M0 and load-dependent M1 friction moments, N·mm.
@@ -349,8 +365,9 @@ def palmgren_moments(radial_load, speed_rpm, nu_cst, pitch_diameter_mm, f0=PALMG
     n = np.abs(np.asarray(speed_rpm, dtype=float))
     x = np.asarray(nu_cst, dtype=float) * n
     dm3 = pitch_diameter_mm ** 3
-    m0 = np.where(x >= 2000.0, 1e-7 * f0 * np.maximum(x, 0.0) ** (2.0 / 3.0) * dm3,
-                  160e-7 * f0 * dm3)
+    m0 = np.where(x >= PALMGREN_M0_NU_N_LIMIT,
+                  PALMGREN_M0_HIGH * f0 * np.maximum(x, 0.0) ** (2.0 / 3.0) * dm3,
+                  PALMGREN_M0_LOW * f0 * dm3)
     m0 = np.where(n > 0, m0, 0.0)
     m1 = f1 * np.maximum(np.asarray(radial_load, dtype=float), 0.0) * pitch_diameter_mm
     return m0, m1
