@@ -33,10 +33,14 @@ class _Layout:
     """The fixed bytes of one group (strings, lengths, constants, zeros where numbers go) and
     the numeric slots (offset in the message, dtype, values)."""
 
-    def __init__(self, fielddefs):
+    def __init__(self, fielddefs, every_number: bool = False):
         self.fielddefs = fielddefs
         self.fixed = bytearray(ENCAPSULATION)
-        self.slots: list[tuple[int, np.dtype, object]] = []
+        #: (offset, dtype, values, count, path in the column message)
+        self.slots: list[tuple[int, np.dtype, object, int | None, tuple]] = []
+        #: a slot for every numeric field, also those with one value for the group
+        #: (:class:`Template`: written on every use, not part of the fixed bytes)
+        self.every_number = every_number
 
     def _align(self, n: int) -> None:
         self.fixed += b"\0" * (-(len(self.fixed) - len(ENCAPSULATION)) % n)
@@ -46,7 +50,7 @@ class _Layout:
         self._align(4)
         self.fixed += struct.pack("<I", len(b)) + b
 
-    def numbers(self, typename: str, value, count: int | None) -> None:
+    def numbers(self, typename: str, value, count: int | None, path: tuple = ()) -> None:
         """A primitive (count None) or ``count`` of them (a sequence's or array's elements)."""
         dt = np.dtype(PRIMITIVES[typename])
         if count == 0:
@@ -55,26 +59,26 @@ class _Layout:
         off = len(self.fixed)
         v = np.asarray(value)
         per_message = v.ndim == (1 if count is None else 2)
-        if per_message:
+        if per_message or self.every_number:
             self.fixed += b"\0" * (dt.itemsize * (count or 1))
-            self.slots.append((off, dt, v))
+            self.slots.append((off, dt, v, count, path))
         else:   # the same for every message: part of the fixed bytes
             self.fixed += np.broadcast_to(v.astype(dt), (count,) if count else ()).tobytes()
 
-    def message(self, typename: str, value: dict) -> None:
+    def message(self, typename: str, value: dict, path: tuple = ()) -> None:
         for name, (nodetype, desc) in self.fielddefs[typename][1]:
-            self.field(nodetype, desc, value[name], f"{typename}.{name}")
+            self.field(nodetype, desc, value[name], f"{typename}.{name}", path + (name,))
 
-    def field(self, nodetype, desc, value, where: str) -> None:
+    def field(self, nodetype, desc, value, where: str, path: tuple = ()) -> None:
         kind = int(nodetype)
         if kind == 1:  # BASE
             t = desc[0]
             if t == "string":
                 self.string(value)
             else:
-                self.numbers(t, value, None)
+                self.numbers(t, value, None, path)
         elif kind == 2:  # NAME: a nested message
-            self.message(desc, value)
+            self.message(desc, value, path)
         elif kind in (3, 4):  # ARRAY (fixed length), SEQUENCE (uint32 count first)
             (sub_kind, sub_desc), _ = desc
             n = len(value) if np.ndim(value) <= 1 or isinstance(value, list) else \
@@ -83,10 +87,10 @@ class _Layout:
                 self._align(4)
                 self.fixed += struct.pack("<I", n)
             if int(sub_kind) == 1 and sub_desc[0] != "string":
-                self.numbers(sub_desc[0], value, n)
+                self.numbers(sub_desc[0], value, n, path)
             else:
-                for item in value:
-                    self.field(sub_kind, sub_desc, item, where)
+                for i, item in enumerate(value):
+                    self.field(sub_kind, sub_desc, item, where, path + (i,))
         else:
             raise ValueError(f"{where}: field kind {nodetype} is not supported")
 
@@ -99,7 +103,7 @@ def serialize(typestore, msgtype: str, value: dict, m: int) -> np.ndarray:
     size = len(lay.fixed)
     buf = np.empty((m, size), dtype=np.uint8)
     buf[:] = np.frombuffer(bytes(lay.fixed), dtype=np.uint8)
-    for off, dt, v in lay.slots:
+    for off, dt, v, _, _ in lay.slots:
         shape = (m,) + v.shape[1:]
         strides = (size,) + ((dt.itemsize,) if v.ndim == 2 else ())
         view = np.ndarray(shape, dtype=dt, buffer=buf, offset=off, strides=strides)
@@ -107,6 +111,80 @@ def serialize(typestore, msgtype: str, value: dict, m: int) -> np.ndarray:
             raise ValueError(f"{msgtype}: a column of {v.shape[0]} values for {m} messages")
         view[...] = v
     return buf
+
+
+class Template:
+    """The byte layout of a group laid out once, for groups whose strings and sequence lengths
+    recur (the live node's batches: one layout per gear, status and evaluator), where
+    :func:`serialize` lays the group out again on every call.
+
+    Built from one column message of the group (:class:`_Layout` with a slot for every
+    numeric field, so that no number is frozen into the fixed bytes); :meth:`write` takes a
+    column message with the same strings and sequence lengths — which the caller guarantees,
+    e.g. by keying its templates by them — and writes its numbers: the float64 fields that are
+    one number per message (most of a loss message) with one fancy assignment into a float64
+    view of the buffer, the others slot by slot. The bytes equal :func:`serialize`'s (asserted
+    by tests/test_node_evaluator.py)."""
+
+    def __init__(self, typestore, msgtype: str, value: dict):
+        lay = _Layout(typestore.fielddefs, every_number=True)
+        lay.message(msgtype, value)
+        self.msgtype = msgtype
+        self.size = len(lay.fixed)
+        # rows padded to 8 bytes: a row's data (after the 4-byte encapsulation) starts 8-aligned
+        self.stride = -(-self.size // 8) * 8
+        self.fixed = np.frombuffer(bytes(lay.fixed), dtype=np.uint8)
+        f8 = np.dtype("<f8")
+        scalar = [(off, path) for off, dt, _, count, path in lay.slots
+                  if dt == f8 and count is None]
+        # CDR aligns a float64 to 8 bytes from the start of the data (offset 4)
+        assert all((off - len(ENCAPSULATION)) % 8 == 0 for off, _ in scalar)
+        self.f8_index = np.array([(off - len(ENCAPSULATION)) // 8 for off, _ in scalar],
+                                 dtype=np.intp)
+        self.f8_paths = [path for _, path in scalar]
+        self.other = [(off, dt, count, path) for off, dt, _, count, path in lay.slots
+                      if not (dt == f8 and count is None)]
+
+    def write(self, value: dict, m: int) -> np.ndarray:
+        """The (m, size) uint8 CDR bytes of m messages of the group (see :func:`serialize`)."""
+        size, stride = self.size, self.stride
+        raw = np.empty(m * stride + 8, dtype=np.uint8)
+        base = -(raw.ctypes.data + len(ENCAPSULATION)) % 8
+        rows = raw[base:base + m * stride].reshape(m, stride)
+        rows[:, :size] = self.fixed
+        leaves = [_at(value, path) for path in self.f8_paths]
+        try:   # the usual case: every float64 field an array over the m messages
+            values = np.array(leaves, dtype=np.float64)
+        except ValueError:   # some one number for the group (inhomogeneous shapes)
+            values = None
+        if values is None or values.shape != (len(leaves), m):
+            values = np.empty((len(leaves), m))
+            for k, path in enumerate(self.f8_paths):
+                values[k] = _checked(leaves[k], m, path)
+        start = base + len(ENCAPSULATION)
+        f8 = raw[start:start + (m * stride - len(ENCAPSULATION)) // 8 * 8].view(np.float64)
+        f8[np.arange(m)[:, None] * (stride // 8) + self.f8_index] = values.T
+        for off, dt, count, path in self.other:
+            v = np.asarray(_at(value, path))
+            shape = (m,) + ((count,) if count is not None else ())
+            strides = (stride,) + ((dt.itemsize,) if count is not None else ())
+            view = np.ndarray(shape, dtype=dt, buffer=raw, offset=base + off, strides=strides)
+            view[...] = v if v.ndim == len(shape) else np.broadcast_to(v, shape)
+        return rows[:, :size]
+
+
+def _at(value, path: tuple):
+    for key in path:
+        value = value[key]
+    return value
+
+
+def _checked(v, m: int, path: tuple):
+    """A field's values for m messages: one number, or an array of m."""
+    shape = np.shape(v)
+    if shape not in ((), (m,)):
+        raise ValueError(f"{'.'.join(map(str, path))}: {shape} values for {m} messages")
+    return v
 
 
 class _Parse:

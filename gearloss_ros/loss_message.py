@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 from dataclasses import is_dataclass
+from functools import lru_cache
 from typing import Any, Callable
 
 import numpy as np
@@ -239,61 +240,118 @@ FLOAT_ARRAY_FIELDS = ("open_element_slip", "open_element_drag", "open_element_lo
 
 
 # ------------------------------------------------------------------ column form (many samples)
-def _mesh_columns(res, stage: str, kinds: tuple[str, ...]) -> dict[str, Any]:
-    """The MeshLoss entry of :func:`_mesh` for all samples of a SampleLosses: arrays."""
-    lay = res.layout
-    keys = [k for k in lay.mesh_kinds[lay.stages.index(stage)] if k.split(":", 1)[0] in kinds]
-    if not keys:
-        return {"sliding_w": 0.0, "rolling_w": 0.0, "total_w": 0.0,
-                "min_film_parameter": NAN, "mean_friction_coefficient": NAN}
-    sliding = res.mesh_kind_w(stage, kinds, "sliding")
-    rolling = res.mesh_kind_w(stage, kinds, "rolling")
-    film = res.indicators[:, [lay.index(f"{stage}.{k}.min_film_parameter") for k in keys]]
-    # the minimum over the meshes that have a contact (NaN if none has, as _mesh)
-    min_film = np.where(np.isnan(film).all(axis=1), np.nan,
-                        np.min(np.where(np.isnan(film), np.inf, film), axis=1))
-    return {"sliding_w": sliding, "rolling_w": rolling, "total_w": sliding + rolling,
-            "min_film_parameter": min_film,
-            "mean_friction_coefficient": res.indicators[
-                :, lay.index(f"{stage}.{keys[0]}.mean_friction_coefficient")]}
+class _ColumnPlan:
+    """Where the GearTrainLoss numbers of every sample of one component layout come from: the
+    column groups whose sums, minima or values each field is, as index arrays for one
+    ``reduceat`` or gather over all samples (built once per layout, :func:`_column_plan`).
+
+    Sums over the components (W) are taken over the component array with a zero column
+    appended (index C), so that an empty group (a stage without a mesh kind) sums to 0; film
+    minima over the indicators with a NaN column appended (index I): ``fmin`` ignores NaN, so
+    a group's minimum is that of the meshes with a contact, NaN if none has (as
+    :func:`_mesh`)."""
+
+    def __init__(self, layout):
+        n_c, n_i = len(layout.components), len(layout.indicators)
+        kinds = (SUN_PLANET_KINDS, RING_PLANET_KINDS)
+        sums: list[list[int]] = []   # component groups, summed
+        films: list[list[int]] = []  # indicator groups, minimum ignoring NaN
+        picks: list[int] = []        # indicator columns taken as they are
+        self.bearing = []            # component column of each stage's planet bearings
+        for j, stage in enumerate(layout.stages):
+            for kind in kinds:
+                keys = [k for k in layout.mesh_kinds[j] if k.split(":", 1)[0] in kind]
+                for part in ("sliding", "rolling"):
+                    sums.append(layout.mesh_kind_columns(stage, kind, part))
+                films.append([layout.index(f"{stage}.{k}.min_film_parameter") for k in keys])
+                # the mean μ of the kind's first mesh, as _mesh reports it
+                picks.append(layout.index(f"{stage}.{keys[0]}.mean_friction_coefficient")
+                             if keys else n_i)
+            picks += [layout.index(f"{stage}.bearings.radial_load_n"),
+                      layout.index(f"{stage}.bearings.min_film_parameter")]
+            self.bearing.append(layout.index(f"{stage}.bearings"))
+        n_dep = layout.n_load_dependent
+        self.n_stage_groups = len(sums)   # 4 per stage: sun sliding, rolling; ring sliding, rolling
+        sums += [list(c) for c in layout.stage_columns]
+        sums += [list(range(n_dep)), list(range(n_dep, n_c))]
+        sums += [layout.spin_kind_columns(k) for k in ("clutch_drag", "bearing_no_load", "seal")]
+        self.n_components, self.n_indicators = n_c, n_i
+        self.sum_order, self.sum_starts = _groups(sums, n_c)
+        self.film_order, self.film_starts = _groups(films, n_i)
+        self.picks = np.array(picks, dtype=np.intp)
+
+    def evaluate(self, components: np.ndarray, indicators: np.ndarray):
+        """(sums (n, G) W, film minima (n, 2S), picked indicators (n, 4S)) of n samples."""
+        n = components.shape[0]
+        cx = np.zeros((n, self.n_components + 1))
+        cx[:, :-1] = components
+        ix = np.full((n, self.n_indicators + 1), np.nan)
+        ix[:, :-1] = indicators
+        if n == 0:
+            return (np.zeros((0, self.sum_starts.size)), np.zeros((0, self.film_starts.size)),
+                    ix[:, self.picks])
+        sums = np.add.reduceat(cx[:, self.sum_order], self.sum_starts, axis=1)
+        films = np.fmin.reduceat(ix[:, self.film_order], self.film_starts, axis=1)
+        return sums, films, ix[:, self.picks]
+
+
+def _groups(groups: list[list[int]], empty: int) -> tuple[np.ndarray, np.ndarray]:
+    """(concatenated columns, start of each group) for ``reduceat``; an empty group is the
+    one column ``empty``."""
+    groups = [g if len(g) else [empty] for g in groups]
+    starts = np.cumsum([0] + [len(g) for g in groups[:-1]])
+    return np.array([c for g in groups for c in g], dtype=np.intp), starts.astype(np.intp)
+
+
+@lru_cache(maxsize=64)
+def _column_plan(layout) -> _ColumnPlan:
+    return _ColumnPlan(layout)
 
 
 def sample_columns(res, *, scope: str) -> dict[str, Any]:
     """Fields of GearTrainLoss (without header) of every sample of a
     :class:`gearloss_core.evaluation.evaluators.SampleLosses` as columns: the mapping of
-    :func:`loss_fields`, from the evaluators' arrays (each computed once). The element arrays
-    (``open_element_*``) are (n, E) over ``layout.open_elements`` and ``open_elements`` is that
-    tuple; ``status``, ``status_code`` and ``evaluator`` are left to the caller. Take a group of
-    samples that share one layout with :func:`take_columns`."""
+    :func:`loss_fields`, from the evaluators' arrays (each computed once, in a few array
+    operations per series: :class:`_ColumnPlan`). The element arrays (``open_element_*``) are
+    (n, E) over ``layout.open_elements`` and ``open_elements`` is that tuple; ``status``,
+    ``status_code`` and ``evaluator`` are left to the caller. Take a group of samples that share
+    one layout with :func:`take_columns`."""
     lay = res.layout
     comps = res.components
-    stage_loss = res.stage_loss()
+    plan = _column_plan(lay)
+    sums, films, picks = plan.evaluate(comps, res.indicators)
+    mesh_total = sums[:, 0:plan.n_stage_groups:2] + sums[:, 1:plan.n_stage_groups:2]
+    n_s = len(lay.stages)
+    stage_total = sums[:, plan.n_stage_groups:plan.n_stage_groups + n_s]
+    (load_dependent, load_independent, clutch_drag, bearing_no_load,
+     seal) = sums[:, plan.n_stage_groups + n_s:].T
     stages = []
     for j, name in enumerate(lay.stages):
+        meshes = [{"sliding_w": sums[:, 4 * j + 2 * k], "rolling_w": sums[:, 4 * j + 2 * k + 1],
+                   "total_w": mesh_total[:, 2 * j + k], "min_film_parameter": films[:, 2 * j + k],
+                   "mean_friction_coefficient": picks[:, 4 * j + k]} for k in (0, 1)]
         stages.append({
             "name": name,
             "loaded": res.loaded[:, j],
-            "sun_planet": _mesh_columns(res, name, SUN_PLANET_KINDS),
-            "ring_planet": _mesh_columns(res, name, RING_PLANET_KINDS),
+            "sun_planet": meshes[0],
+            "ring_planet": meshes[1],
             "planet_bearings": {
-                "total_w": comps[:, lay.index(f"{name}.bearings")],
-                "radial_load_n": res.indicators[:, lay.index(f"{name}.bearings.radial_load_n")],
-                "min_film_parameter": res.indicators[
-                    :, lay.index(f"{name}.bearings.min_film_parameter")]},
-            "total_w": stage_loss[:, j],
+                "total_w": comps[:, plan.bearing[j]],
+                "radial_load_n": picks[:, 4 * j + 2],
+                "min_film_parameter": picks[:, 4 * j + 3]},
+            "total_w": stage_total[:, j],
             "carrier_speed": res.carrier_speed[:, j],
             "planet_speed": res.planet_speed[:, j],
         })
     assert res.element_slip is not None   # set by every evaluator
-    n_dep = lay.n_load_dependent
     return {
         "gear": res.gear,
         "scope": scope,
-        "load_dependent_loss": comps[:, :n_dep].sum(axis=1),
-        "load_independent_loss": comps[:, n_dep:].sum(axis=1),
-        "clutch_drag_loss": res.clutch_drag_loss,
-        "bearing_no_load_loss": res.bearing_no_load_loss,
-        "seal_loss": res.seal_loss,
+        "load_dependent_loss": load_dependent,
+        "load_independent_loss": load_independent,
+        "clutch_drag_loss": clutch_drag,
+        "bearing_no_load_loss": bearing_no_load,
+        "seal_loss": seal,
         "open_elements": list(lay.open_elements),
         "open_element_slip": res.element_slip,
         "open_element_drag": res.element_drag,
@@ -315,8 +373,9 @@ def sample_columns(res, *, scope: str) -> dict[str, Any]:
 
 def take_columns(columns: dict[str, Any], idx, n: int, open_elements=None) -> dict[str, Any]:
     """The rows ``idx`` of column fields over n samples (arrays of first dimension n are
-    indexed, everything else kept); ``open_elements`` (indices into the element arrays) selects
-    the open shift elements of the group."""
+    indexed, everything else kept; every row in order: the columns themselves, in a new
+    top-level dict); ``open_elements`` (indices into the element arrays) selects the open shift
+    elements of the group."""
     def take(v):
         if isinstance(v, dict):
             return {k: take(x) for k, x in v.items()}
@@ -326,7 +385,11 @@ def take_columns(columns: dict[str, Any], idx, n: int, open_elements=None) -> di
             return v[idx]
         return v
 
-    out = take(columns)
+    idx = np.asarray(idx)
+    if idx.size == n and (idx == np.arange(n)).all():
+        out = dict(columns)   # every row in order: the columns as they are
+    else:
+        out = take(columns)
     if open_elements is not None:
         k = list(open_elements)
         out["open_elements"] = [columns["open_elements"][j] for j in k]

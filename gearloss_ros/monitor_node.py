@@ -767,10 +767,7 @@ class GearLossMonitor(Node):
         serialization raises, each is published as a filled message."""
         c = self._counters
         first = run[0][1]
-        if len(run) == 1:   # one message: filling it costs less than laying out its bytes
-            msg, f = run[0]
-            self._publish_loss(msg, f.fields(self._model.scope))
-            return
+        frame = run[0][0].header.frame_id
         try:
             cols = loss_message.take_columns(first.columns, np.array([f.row for _, f in run]),
                                              len(first.result), first.opened)
@@ -778,8 +775,11 @@ class GearLossMonitor(Node):
             cols["header"] = {"stamp": {
                 "sec": np.array([m.header.stamp.sec for m, _ in run], dtype=np.int32),
                 "nanosec": np.array([m.header.stamp.nanosec for m, _ in run], dtype=np.uint32)},
-                "frame_id": run[0][0].header.frame_id}
-            datas = self._serializer.serialize(cols, len(run))
+                "frame_id": frame}
+            # the strings and sequence lengths of the group: its byte layout is laid out once
+            key = (first.result.layout.stages, cols["scope"], cols["loss_model"], first.status,
+                   first.evaluator, tuple(cols["open_elements"]), frame)
+            datas = self._serializer.serialize(cols, len(run), key)
         except Exception as exc:  # noqa: BLE001  safety net: the samples are still answered
             self._callback_error(exc, "serialization failed")
             for msg, f in run:

@@ -37,8 +37,12 @@ class LossSerializer:
     (:func:`gearloss_ros.loss_message.assign`).
     """
 
+    #: templates kept (:class:`~gearloss_ros.cdr_columns.Template`, one per layout key)
+    MAX_TEMPLATES = 256
+
     def __init__(self, typestore, msgtype: str):
         self._typestore, self._msgtype = typestore, msgtype
+        self._templates: dict = {}
 
     @classmethod
     def create(cls, msg_class, factory) -> tuple[LossSerializer | None, str]:
@@ -58,12 +62,19 @@ class LossSerializer:
             probe.update(open_elements=["C"], open_element_slip=[-1.5],
                          open_element_drag=[-2.5], open_element_loss=[-3.5])
             header = {"stamp": {"sec": 12, "nanosec": 345}, "frame_id": "f"}
-            mine = ser.serialize(dict(probe, header=header), 1)[0]
+            column = dict(probe, header=header)
+            mine = ser.serialize(column, 1)[0]
+            # the template path too: laid out from another message of the same layout
+            other = dict(_distinct(probe, [100]), header=header)
+            ser.serialize(other, 1, key="probe")
+            templated = ser.serialize(column, 1, key="probe")[0]
+            ser._templates.clear()
             msg = loss_message.fill(factory, probe)
             msg.header.stamp.sec, msg.header.stamp.nanosec = 12, 345
             msg.header.frame_id = "f"
             # field by field (every number distinct): the padding bytes rmw leaves are arbitrary
-            same = deserialize_message(mine, msg_class) == msg
+            same = (deserialize_message(mine, msg_class) == msg
+                    and deserialize_message(templated, msg_class) == msg)
         except Exception as exc:  # noqa: BLE001  any failure: the message path answers
             return None, f"{type(exc).__name__}: {exc}"
         if not same:
@@ -71,12 +82,24 @@ class LossSerializer:
                           "gearloss_msgs built from other definitions than msg_defs)")
         return ser, ""
 
-    def serialize(self, columns: dict, m: int) -> list[bytes]:
+    def serialize(self, columns: dict, m: int, key=None) -> list[bytes]:
         """The CDR bytes of m messages from a column message (see
-        :mod:`gearloss_ros.cdr_columns`), one ``bytes`` per message."""
-        from .cdr_columns import serialize
+        :mod:`gearloss_ros.cdr_columns`), one ``bytes`` per message. ``key``: a hashable
+        that identifies the group's strings and sequence lengths (e.g. layout, status,
+        evaluator, open elements, frame); the group's byte layout is then laid out once per key
+        (:class:`~gearloss_ros.cdr_columns.Template`) and reused."""
+        from .cdr_columns import Template, serialize
 
-        buf = serialize(self._typestore, self._msgtype, columns, m)
+        if key is None:
+            buf = serialize(self._typestore, self._msgtype, columns, m)
+        else:
+            template = self._templates.get(key)
+            if template is None:
+                if len(self._templates) >= self.MAX_TEMPLATES:
+                    self._templates.clear()
+                template = self._templates[key] = Template(self._typestore, self._msgtype,
+                                                           columns)
+            buf = template.write(columns, m)
         blob, size = buf.tobytes(), buf.shape[1]
         return [blob[r * size:(r + 1) * size] for r in range(m)]
 

@@ -317,9 +317,13 @@ def test_a_raising_sample_does_not_take_its_batch(ros_env, table_model, monkeypa
     node = GearLossMonitor(context=ctx, namespace="/net",
                            parameter_overrides=[Parameter("diagnostics_period_s", value=60.0)])
     try:
+        from gearloss_msgs.msg import GearTrainLoss
+        from rclpy.serialization import deserialize_message
+
         published = []
-        monkeypatch.setattr(node._losses_pub, "publish",
-                            lambda m: published.append(msg_to_dict(m)))
+        # computed samples go out as serialized bytes, the others as filled messages
+        monkeypatch.setattr(node._losses_pub, "publish", lambda m: published.append(msg_to_dict(
+            deserialize_message(m, GearTrainLoss) if isinstance(m, bytes) else m)))
         evaluate = node._evaluator.evaluate
 
         def fragile(gears, speeds, torques, temps, valid=None):
@@ -398,3 +402,47 @@ def test_serialized_batch_equals_filled_messages(table_model):
 
     refused, reason = LossSerializer.create(HealthResidual, _MSG_CLASSES.__getitem__)
     assert refused is None and reason
+
+
+def test_template_bytes_equal_the_serializer_of_each_group(table_model):
+    """The node's batches are serialized from a byte layout laid out once per group key
+    (cdr_columns.Template): for a group laid out from other samples (other numbers, another
+    batch size), the bytes equal those cdr_columns.serialize lays out for the group itself —
+    for a batch, a single sample, and a column message with numbers shared by the group.
+    A column of the wrong length is refused with the field's name."""
+    from gearloss_ros import bagio
+    from gearloss_ros import loss_message as lm
+    from gearloss_ros.cdr_columns import Template, serialize
+
+    ts = bagio.typestore()
+    n = 12
+    k = np.arange(n)
+    res = table_model.evaluator.evaluate(np.full(n, 5), 120.0 + 15.0 * k, 40.0 + 25.0 * k,
+                                         np.full(n, 70.0))
+    assert res.valid.all()
+    opened = np.flatnonzero(~np.isnan(res.element_slip[0])).tolist()
+    columns = lm.sample_columns(res, scope=table_model.scope)
+
+    def group(rows):
+        cols = lm.take_columns(columns, rows, n, opened)
+        cols.update(status="ok", status_code=lm.STATUS_OK, evaluator="table")
+        cols["header"] = {"stamp": {"sec": (1000 + rows).astype(np.int32),
+                                    "nanosec": (7 * rows).astype(np.uint32)}, "frame_id": "in"}
+        return cols
+
+    template = Template(ts, bagio.LOSS_TYPE, group(np.array([3, 1, 4])))
+    for rows in (np.arange(n), np.array([7]), np.array([11, 0])):
+        cols = group(rows)
+        expected = serialize(ts, bagio.LOSS_TYPE, cols, rows.size)
+        got = template.write(cols, rows.size)
+        assert got.shape == expected.shape
+        assert got.tobytes() == expected.tobytes(), rows
+    # a number shared by the group (a scalar in the column message) is written, not frozen
+    cols = group(np.arange(n))
+    cols["residual"] = 0.125
+    cols["stages"][0]["total_w"] = 3.5
+    assert (template.write(cols, n).tobytes()
+            == serialize(ts, bagio.LOSS_TYPE, cols, n).tobytes())
+    cols["total_loss"] = np.zeros(n + 1)
+    with pytest.raises(ValueError, match="total_loss"):
+        template.write(cols, n)

@@ -42,8 +42,10 @@ EXACT = "exact"
 TABLE = "table"
 _NONE = np.zeros(0)
 #: Sample series up to this size are answered point by point (:meth:`TableEvaluator.evaluate`):
-#: below it the per-point path is cheaper than setting up the arrays of the vectorised one.
-SMALL_BATCH = 4
+#: below it the per-point path is cheaper than setting up the arrays of the vectorised one
+#: (measured on the bundled 8-speed: ~15 µs per point against ~0.5 ms for a vectorised call of
+#: 16 points; about equal at 32–64). A live node's batches are mostly of 1 to a few samples.
+SMALL_BATCH = 32
 
 
 @dataclass
@@ -245,7 +247,7 @@ def _samples(gears, input_speeds, input_torques, oil_temperatures_c, valid, know
     # sample gears are numbers; named ranges (M1, L) of the file are not addressed by them (and
     # a mixed list would make np.isin compare strings and match nothing)
     numbered = [g for g in known_gears if isinstance(g, int)]
-    if gears.size <= SMALL_BATCH:  # np.isin costs tens of µs whatever the size
+    if gears.size <= 4:  # np.isin costs tens of µs whatever the size
         ok &= np.array([g in numbered for g in gears.tolist()], dtype=bool)
     else:
         ok &= np.isin(gears, numbered)

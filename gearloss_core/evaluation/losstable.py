@@ -502,7 +502,8 @@ class ElementDragTable:
         return out
 
     def evaluate(self, speed: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """τ_e/ω_I (n, m) at n points (arrays (n,)): :meth:`point` vectorised."""
+        """τ_e/ω_I (n, m) at n points (arrays (n,)): :meth:`point` vectorised over the points
+        and the elements (the same operations in the same order: the same numbers)."""
         z0, rows_per_z, nz = self._scalar_layout[:3]
         q = (z - z0) * rows_per_z
         j = np.clip(q.astype(int), 0, nz - 2)
@@ -510,30 +511,28 @@ class ElementDragTable:
         lo_w, hi_w = self.speed_range
         nf, np_, nd = self.regime_nodes
         j0 = np.clip(j - 1, 0, nz - 4)
-        weights = _cubic_weights(q - j0)
-        out = np.zeros((speed.size, len(self.elements)))
-        for k in range(len(self.elements)):
-            if self.zero[k]:
-                continue
-            b = self.bounds[k]
-            ba, bb = (sum(c * b[j0 + d, e] for d, c in enumerate(weights)) for e in (0, 1))
-            bb = np.maximum(bb, ba)
-            regime = (speed >= ba).astype(int) + (speed >= bb)
-            lo = np.choose(regime, [np.full_like(ba, lo_w), ba, bb])
-            hi = np.choose(regime, [ba, bb, np.full_like(bb, hi_w)])
-            n = np.array([nf, np_, nd])[regime]
-            width = hi - lo
-            with np.errstate(divide="ignore", invalid="ignore"):
-                u = np.where(width > 0, (speed - lo) / np.where(width > 0, width, 1.0)
-                             * (n - 1), 0.0)
+        # boundaries (m, n) of every element at every point, cubic in z (as point: c0 a0 + …)
+        b = sum(c[:, None] * self.bounds[:, j0 + d]
+                for d, c in enumerate(_cubic_weights(q - j0)))
+        ba, bb = b[..., 0], np.maximum(b[..., 1], b[..., 0])
+        regime = (speed >= ba).astype(int) + (speed >= bb)
+        lo = np.where(regime == 0, lo_w, np.where(regime == 1, ba, bb))
+        hi = np.where(regime == 0, ba, np.where(regime == 1, bb, hi_w))
+        n = np.array([nf, np_, nd])[regime]
+        width = hi - lo
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(width > 0, (speed - lo) / np.where(width > 0, width, 1.0) * (n - 1),
+                         0.0)
             i = np.clip(u.astype(int), 0, n - 2)
-            g = np.clip(u - i, 0.0, 1.0)
-            i = i + np.array([0, nf, nf + np_])[regime]
-            v = self.values[k]
-            lower = v[j, i] + g * (v[j, i + 1] - v[j, i])
-            upper = v[j + 1, i] + g * (v[j + 1, i + 1] - v[j + 1, i])
-            out[:, k] = lower + f * (upper - lower)
-        return out
+        g = np.clip(u - i, 0.0, 1.0)
+        i = i + np.array([0, nf, nf + np_])[regime]
+        k = np.arange(len(self.elements))[:, None]
+        v = self.values
+        lower = v[k, j, i] + g * (v[k, j, i + 1] - v[k, j, i])
+        upper = v[k, j + 1, i] + g * (v[k, j + 1, i + 1] - v[k, j + 1, i])
+        out = (lower + f * (upper - lower)).T
+        out[:, self.zero] = 0.0
+        return np.ascontiguousarray(out)
 
     @classmethod
     def build(cls, model, gear: int, domain: "TableDomain", grid: "TableGrid"):
@@ -636,15 +635,23 @@ def _corners(nodes: np.ndarray, q: np.ndarray):
     return i, np.clip(f, 0.0, 1.0)
 
 
-def _trilinear(values: np.ndarray, ix, fx, iy, fy, iz, fz) -> np.ndarray:
-    """Trilinear interpolation of values (nx, ny, nz, C) at n points -> (n, C) float64."""
-    out: np.ndarray | float = 0.0
-    for dx, wx in ((0, 1.0 - fx), (1, fx)):
-        for dy, wy in ((0, 1.0 - fy), (1, fy)):
-            w_xy = wx * wy
-            for dz, wz in ((0, 1.0 - fz), (1, fz)):
-                out = out + (w_xy * wz)[:, None] * values[ix + dx, iy + dy, iz + dz]
-    return np.asarray(out)
+#: points interpolated per gather in :meth:`LossTable.interpolate` (the corner rows of a chunk,
+#: 8 × (C + I) float32 per point, stay in cache)
+INTERPOLATION_CHUNK = 512
+
+
+def _trilinear_flat(flat: np.ndarray, offsets: np.ndarray, lower: np.ndarray, fx, fy, fz
+                    ) -> np.ndarray:
+    """Trilinear interpolation at n points of the node rows ``flat`` (:attr:`GearTable.flat_nodes`:
+    row of node (i, j, k) = i·s_x + j·s_y + k): the 8 corner rows of each point's cell
+    (``lower`` its lower corner's row, ``offsets`` the corners' row offsets in the order
+    (x, y, z) = 000, 001, 010, 011, 100, …) gathered at once and weighted by the products of
+    the fractions (fx, fy, fz) -> (n, C + I) float64."""
+    gx, gy, gz = 1.0 - fx, 1.0 - fy, 1.0 - fz
+    xy = (gx * gy, gx * fy, fx * gy, fx * fy)
+    weights = np.stack([w * z for w in xy for z in (gz, fz)], axis=1)   # (n, 8)
+    corners = flat.take(lower[:, None] + offsets, axis=0)               # (n, 8, C + I)
+    return np.einsum("nk,nkc->nc", weights, corners.astype(np.float64))
 
 
 class LossTable:
@@ -710,11 +717,15 @@ class LossTable:
             ix, fx = _corners(cx, np.sqrt(aw))
             iy, fy = _corners(cy, np.log(np.abs(t[sel])))
             iz, fz = _corners(cz, z[sel])
-            ln_tau = _trilinear(tab.ln_loss_torque, ix, fx, iy, fy, iz, fz)
-            p = np.exp(ln_tau) * aw[:, None]
-            p[:, tab.zero] = 0.0
-            comps[sel] = p
-            inds[sel] = np.exp(_trilinear(tab.ln_indicator, ix, fx, iy, fy, iz, fz))
+            flat, offsets, (sx, sy) = tab.flat_nodes
+            lower = ix * sx + iy * sy + iz
+            for a in range(0, sel.size, INTERPOLATION_CHUNK):
+                part = slice(a, a + INTERPOLATION_CHUNK)
+                v = np.exp(_trilinear_flat(flat, offsets, lower[part], fx[part], fy[part],
+                                           fz[part]))
+                # the identically zero components come out as exactly 0 (flat_nodes)
+                comps[sel[part]] = v[:, :tab.zero.size] * aw[part, None]
+                inds[sel[part]] = v[:, tab.zero.size:]
         return comps, inds
 
     def interpolate_point(self, gear: int, input_speed: float, input_torque: float,
