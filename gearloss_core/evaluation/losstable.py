@@ -512,8 +512,9 @@ class ElementDragTable:
         nf, np_, nd = self.regime_nodes
         j0 = np.clip(j - 1, 0, nz - 4)
         # boundaries (m, n) of every element at every point, cubic in z (as point: c0 a0 + …)
-        b = sum(c[:, None] * self.bounds[:, j0 + d]
-                for d, c in enumerate(_cubic_weights(q - j0)))
+        c0, c1, c2, c3 = (c[:, None] for c in _cubic_weights(q - j0))
+        bnd = self.bounds
+        b = c0 * bnd[:, j0] + c1 * bnd[:, j0 + 1] + c2 * bnd[:, j0 + 2] + c3 * bnd[:, j0 + 3]
         ba, bb = b[..., 0], np.maximum(b[..., 1], b[..., 0])
         regime = (speed >= ba).astype(int) + (speed >= bb)
         lo = np.where(regime == 0, lo_w, np.where(regime == 1, ba, bb))
