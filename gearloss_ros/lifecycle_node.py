@@ -32,6 +32,7 @@ SUCCESS (the node goes to unconfigured and can be configured again).
 
 from __future__ import annotations
 
+import gc
 import sys
 
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -76,6 +77,7 @@ class ManagedGearLossMonitor(GearLossMonitor, LifecycleNode):
         self._create_publishers()
         self._configured = True
         self._log_started()
+        monitor_node.freeze_configured_objects()
         return super().on_configure(state)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -111,6 +113,7 @@ class ManagedGearLossMonitor(GearLossMonitor, LifecycleNode):
         self._model = self._map_model = None
         self._evaluator = self._map_evaluator = None   # the loss table goes with them
         self._configured = False
+        gc.unfreeze()   # the released configuration can be collected (see on_configure)
 
     def _destroy_inputs(self) -> None:
         if self._configured:
