@@ -142,6 +142,16 @@ class Template:
         self.f8_index = np.array([(off - len(ENCAPSULATION)) // 8 for off, _ in scalar],
                                  dtype=np.intp)
         self.f8_paths = [path for _, path in scalar]
+        # the float64 fields by the message that holds them (a stage, a mesh): each container
+        # is looked up once per write, its fields by key
+        containers: dict[tuple, list] = {}
+        for k, path in enumerate(self.f8_paths):
+            containers.setdefault(path[:-1], []).append((k, path[-1]))
+        self._f8_groups = [(prefix, [key for _, key in fields])
+                           for prefix, fields in containers.items()]
+        # slots in the order write() collects them
+        order = [k for fields in containers.values() for k, _ in fields]
+        self.f8_index, self.f8_paths = self.f8_index[order], [self.f8_paths[k] for k in order]
         self.other = [(off, dt, count, path) for off, dt, _, count, path in lay.slots
                       if not (dt == f8 and count is None)]
 
@@ -152,7 +162,10 @@ class Template:
         base = -(raw.ctypes.data + len(ENCAPSULATION)) % 8
         rows = raw[base:base + m * stride].reshape(m, stride)
         rows[:, :size] = self.fixed
-        leaves = [_at(value, path) for path in self.f8_paths]
+        leaves = []
+        for prefix, keys in self._f8_groups:
+            holder = _at(value, prefix)
+            leaves += [holder[k] for k in keys]
         try:   # the usual case: every float64 field an array over the m messages
             values = np.array(leaves, dtype=np.float64)
         except ValueError:   # some one number for the group (inhomogeneous shapes)
