@@ -37,6 +37,7 @@ import argparse
 import math
 import os
 import statistics
+import struct
 import sys
 import threading
 import time
@@ -64,8 +65,10 @@ class Bench:
 
         self.gear = self.node.create_publisher(GearState, "gear", GEAR_STATE_QOS)
         self.temp = self.node.create_publisher(Temperature, "oil_temperature", qos)
+        # the answers as CDR bytes: at receipt only their stamp is read (decoded after the run)
         self.loss_sub = self.node.create_subscription(GearTrainLoss, "losses", self._on_loss,
-                                                      qos)
+                                                      qos, raw=True)
+        self.GearTrainLoss = GearTrainLoss
         from diagnostic_msgs.msg import DiagnosticArray
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.node_rate: list[dict] = []
@@ -74,6 +77,7 @@ class Bench:
         self.executor.add_node(self.node)
         self.JointState, self.GearState, self.Temperature = JointState, GearState, Temperature
         self.sent: dict[tuple[int, int], float] = {}
+        self.received: list[tuple[float, float, bytes]] = []   # (receipt, publish time, CDR)
         self.latency: list[float] = []   # of valid answers
         self.answered = 0
         self.valid = 0
@@ -82,10 +86,11 @@ class Bench:
         self.last_invalid = ""
         self.lock = threading.Lock()
 
-    def _on_loss(self, msg):
+    def _on_loss(self, data: bytes):
         # this process must not be the bottleneck: one executor wake-up per batch of answers
-        # (an rclpy spin_once costs more than a message), the waiting ones taken directly
-        self._record(msg)
+        # (an rclpy spin_once costs more than a message), the waiting ones taken directly; each
+        # answer is kept as bytes with its receipt time and decoded after the run (_tally)
+        self._record(data)
         sub = self.loss_sub
         while True:
             with sub.handle:
@@ -94,14 +99,23 @@ class Bench:
                 return
             self._record(taken[0])
 
-    def _record(self, msg):
+    def _record(self, data: bytes):
         t = time.perf_counter()
-        key = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        # CDR: 4-byte encapsulation, then header.stamp (int32 sec, uint32 nanosec)
+        key = struct.unpack_from("<iI", data, 4)
         with self.lock:
             t_pub = self.sent.get(key)
             if t_pub is None:  # late replies of an earlier run are ignored
                 return
             self.answered += 1
+            self.received.append((t, t_pub, data))
+
+    def _tally(self):
+        """Decode the answers of the run (after it) and count them."""
+        from rclpy.serialization import deserialize_message
+
+        for t, t_pub, data in self.received:
+            msg = deserialize_message(data, self.GearTrainLoss)
             if not msg.valid:
                 why = msg.status.split(" (")[0][:60]
                 self.last_invalid = msg.status
@@ -143,6 +157,7 @@ class Bench:
             self.sent.clear()
             self.latency.clear()
             self.answered = self.valid = 0
+            self.received.clear()
             self.evaluators.clear()
             self.invalid.clear()
         self.node_rate.clear()
@@ -183,6 +198,7 @@ class Bench:
             self.executor.spin_once(timeout_sec=0.005)
         self.spin_for(0.3)   # the node's diagnostics of the last window
         with self.lock:
+            self._tally()
             lat = sorted(self.latency)
             return {"rate": rate_hz, "sent": len(self.sent), "answered": self.answered,
                     "valid": self.valid, "share_valid": self.valid / max(len(self.sent), 1),

@@ -102,7 +102,8 @@ def main(argv=None) -> int:
         t0 = time.monotonic()
         th = threading.Thread(target=sampler, args=(t0,), daemon=True)
         th.start()
-        sent, got, lat = bench.run(args.rate, duration, drain=5.0)
+        run = bench.run(args.rate, duration, drain=5.0)
+        sent, got, lat = run["sent"], run["answered"], list(bench.latency)  # lat: s
         stop.set()
         th.join(timeout=5)
         load1 = os.getloadavg()

@@ -280,19 +280,26 @@ class _ColumnPlan:
         self.film_order, self.film_starts = _groups(films, n_i)
         self.picks = np.array(picks, dtype=np.intp)
 
+    #: samples per pass of :meth:`evaluate` (its gathered copies of a pass stay in cache)
+    CHUNK = 2048
+
     def evaluate(self, components: np.ndarray, indicators: np.ndarray):
         """(sums (n, G) W, film minima (n, 2S), picked indicators (n, 4S)) of n samples."""
         n = components.shape[0]
-        cx = np.zeros((n, self.n_components + 1))
-        cx[:, :-1] = components
-        ix = np.full((n, self.n_indicators + 1), np.nan)
-        ix[:, :-1] = indicators
-        if n == 0:
-            return (np.zeros((0, self.sum_starts.size)), np.zeros((0, self.film_starts.size)),
-                    ix[:, self.picks])
-        sums = np.add.reduceat(cx[:, self.sum_order], self.sum_starts, axis=1)
-        films = np.fmin.reduceat(ix[:, self.film_order], self.film_starts, axis=1)
-        return sums, films, ix[:, self.picks]
+        sums = np.zeros((n, self.sum_starts.size))
+        films = np.full((n, self.film_starts.size), np.nan)
+        picks = np.full((n, self.picks.size), np.nan)
+        for a in range(0, n, self.CHUNK):
+            rows = slice(a, a + self.CHUNK)
+            m = min(n, a + self.CHUNK) - a
+            cx = np.zeros((m, self.n_components + 1))
+            cx[:, :-1] = components[rows]
+            ix = np.full((m, self.n_indicators + 1), np.nan)
+            ix[:, :-1] = indicators[rows]
+            sums[rows] = np.add.reduceat(cx[:, self.sum_order], self.sum_starts, axis=1)
+            films[rows] = np.fmin.reduceat(ix[:, self.film_order], self.film_starts, axis=1)
+            picks[rows] = ix[:, self.picks]
+        return sums, films, picks
 
 
 def _groups(groups: list[list[int]], empty: int) -> tuple[np.ndarray, np.ndarray]:

@@ -640,11 +640,13 @@ class GearLossMonitor(Node):
     def _now_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)
 
-    def _age(self, msg) -> float:
-        """Node clock minus the header stamp of ``msg``, s; NaN if no message."""
+    def _age(self, msg, now_ns: int | None = None) -> float:
+        """Node clock (``now_ns``, or read now) minus the header stamp of ``msg``, s; NaN if no
+        message."""
         if msg is None:
             return math.nan
-        return (self._now_ns() - stamp_ns(msg.header.stamp)) * 1e-9
+        return ((self._now_ns() if now_ns is None else now_ns)
+                - stamp_ns(msg.header.stamp)) * 1e-9
 
     def _freshness(self, msg, timeout: float, what: str) -> str:
         """'' if ``msg`` is fresh, else why not."""
@@ -682,7 +684,8 @@ class GearLossMonitor(Node):
         c, cfg = self._counters, self._cfg
         gear_msg, temp_msg = self._gear, self._temperature  # one state for the whole batch
         # int8 by the message definition; clipped anyway so that the field always fits
-        gear = int(np.clip(int(gear_msg.gear), -128, 127)) if gear_msg is not None else 0
+        gear = max(-128, min(127, int(gear_msg.gear))) if gear_msg is not None else 0
+        now_ns = self._now_ns()   # one clock reading for the batch's staleness checks
         samples: list = []   # (JointState, fields or None = to be evaluated)
         checked = []         # (index in samples, speed, torque)
         for raw in batch:
@@ -697,14 +700,14 @@ class GearLossMonitor(Node):
                 c.stamps.append(st)
             self._last_shaft_stamp_ns = st
             try:
-                fields = self._check_sample(msg, gear, checked, len(samples))
+                fields = self._check_sample(msg, gear, checked, len(samples), now_ns)
             except Exception as exc:  # noqa: BLE001  safety net
                 fields = self._internal_error(exc)
             samples.append((msg, fields))
         if checked:
             try:
                 answers = self._evaluate(checked, gear, gear_msg, temp_msg,
-                                         [m for m, _ in samples])
+                                         [m for m, _ in samples], now_ns)
             except Exception as exc:  # noqa: BLE001  safety net: the batch is still answered
                 error = self._internal_error(exc)
                 answers = {i: error for i, _, _ in checked}
@@ -726,13 +729,14 @@ class GearLossMonitor(Node):
         if run:
             self._publish_computed(run)
 
-    def _check_sample(self, msg: JointState, gear: int, checked: list, index: int):
+    def _check_sample(self, msg: JointState, gear: int, checked: list, index: int,
+                      now_ns: int | None = None):
         """The node's own checks of one sample: invalid fields, or None after appending
         (index, speed, torque) to ``checked``."""
         c, cfg = self._counters, self._cfg
         why = loss_message.stamp_problem(msg.header.stamp.sec, msg.header.stamp.nanosec)
         if not why:
-            lead = -self._age(msg)
+            lead = -self._age(msg, now_ns)
             if lead > cfg["gear_timeout_s"]:
                 why = loss_message.stamp_ahead("input_shaft", lead)
         if why:
@@ -828,7 +832,8 @@ class GearLossMonitor(Node):
         elif code == Status.OK_DEFAULT_OIL_TEMPERATURE:
             c.default_temperature += 1
 
-    def _evaluate(self, checked: list, gear: int, gear_msg, temp_msg, msgs: list) -> dict:
+    def _evaluate(self, checked: list, gear: int, gear_msg, temp_msg, msgs: list,
+                  now_ns: int | None = None) -> dict:
         """GearTrainLoss fields of the checked samples ``(index, speed, torque)`` of a batch, by
         index: the core's validity verdict over the arrays
         (:func:`gearloss_core.gearbox.validity.check_samples`), one evaluation of all valid samples
@@ -844,8 +849,9 @@ class GearLossMonitor(Node):
             cfg["limits"], np.full(k, gear), speeds, torques, np.full(k, temp),
             self._known_gears,
             np.full(k, bool(gear_msg.shift_in_progress) if gear_msg is not None else False),
-            gear_age_s=np.full(k, self._age(gear_msg)),
-            oil_temperature_age_s=np.full(k, self._age(temp_msg)), timeouts=cfg["timeouts"],
+            gear_age_s=np.full(k, self._age(gear_msg, now_ns)),
+            oil_temperature_age_s=np.full(k, self._age(temp_msg, now_ns)),
+            timeouts=cfg["timeouts"],
             default_oil_temperature_c=(cfg["default_oil_temperature_c"]
                                        if cfg["use_default_oil_temperature"] else None))
         codes = verdict.status.tolist()
