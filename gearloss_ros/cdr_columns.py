@@ -129,7 +129,6 @@ class Template:
     def __init__(self, typestore, msgtype: str, value: dict):
         lay = _Layout(typestore.fielddefs, every_number=True)
         lay.message(msgtype, value)
-        self.msgtype = msgtype
         self.size = len(lay.fixed)
         # rows padded to 8 bytes: a row's data (after the 4-byte encapsulation) starts 8-aligned
         self.stride = -(-self.size // 8) * 8

@@ -260,7 +260,7 @@ class _ColumnPlan:
         self.bearing = []            # component column of each stage's planet bearings
         for j, stage in enumerate(layout.stages):
             for kind in kinds:
-                keys = [k for k in layout.mesh_kinds[j] if k.split(":", 1)[0] in kind]
+                keys = layout.mesh_kind_keys(stage, kind)
                 for part in ("sliding", "rolling"):
                     sums.append(layout.mesh_kind_columns(stage, kind, part))
                 films.append([layout.index(f"{stage}.{k}.min_film_parameter") for k in keys])

@@ -768,7 +768,7 @@ class GearLossMonitor(Node):
     def _publish_computed(self, run: list) -> None:
         """Publish the GearTrainLoss of computed samples ``[(JointState, _Computed)]`` that share
         one series and byte layout: serialized together (:class:`LossSerializer`), published as
-        CDR bytes in order (a single one is filled as a message: cheaper for one). If the
+        CDR bytes in order, from a byte layout laid out once per group key. If the
         serialization raises, each is published as a filled message."""
         c = self._counters
         first = run[0][1]

@@ -36,7 +36,7 @@ from .powerflow import (DEFAULT_LOSS_ALLOCATION, DEFAULT_MAX_ITERATIONS,
 from ..losses.spinloss import SpinLossModel
 from ..gearbox.transmission_data import Transmission
 from ..units import RPM
-from ..gearbox.validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency
+from ..gearbox.validity import DEFAULT_MIN_POWER_FOR_EFFICIENCY, efficiency, is_one_of
 
 EXACT = "exact"
 TABLE = "table"
@@ -247,10 +247,7 @@ def _samples(gears, input_speeds, input_torques, oil_temperatures_c, valid, know
     # sample gears are numbers; named ranges (M1, L) of the file are not addressed by them (and
     # a mixed list would make np.isin compare strings and match nothing)
     numbered = [g for g in known_gears if isinstance(g, int)]
-    if gears.size <= 4:  # np.isin costs tens of µs whatever the size
-        ok &= np.array([g in numbered for g in gears.tolist()], dtype=bool)
-    else:
-        ok &= np.isin(gears, numbered)
+    ok &= is_one_of(gears, numbered)
     return gears, w, t, temp, ok
 
 

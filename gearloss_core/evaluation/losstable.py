@@ -263,12 +263,18 @@ class ComponentLayout:
                 **{n: i for i, n in enumerate(self.components)}}
 
     @lru_cache(maxsize=None)
+    def mesh_kind_keys(self, stage: str, kinds: tuple[str, ...]) -> list[str]:
+        """Keys (``kind`` or ``kind:a-b``) of every mesh of ``stage`` whose kind is in
+        ``kinds`` (a compound stage has several meshes of one kind), in layout order."""
+        return [k for k in self.mesh_kinds[self.stages.index(stage)]
+                if k.split(":", 1)[0] in kinds]
+
+    @lru_cache(maxsize=None)
     def mesh_kind_columns(self, stage: str, kinds: tuple[str, ...], part: str) -> list[int]:
         """Component columns of the ``part`` ("sliding", "rolling") of every mesh of ``stage``
-        whose kind is in ``kinds`` (a compound stage has several meshes of one kind)."""
-        keys = [k for k in self.mesh_kinds[self.stages.index(stage)]
-                if k.split(":", 1)[0] in kinds]
-        return [self.components.index(f"{stage}.{k}.{part}") for k in keys]
+        whose kind is in ``kinds`` (:meth:`mesh_kind_keys`)."""
+        return [self.components.index(f"{stage}.{k}.{part}")
+                for k in self.mesh_kind_keys(stage, kinds)]
 
     @cached_property
     def stage_columns(self) -> tuple[list[int], ...]:

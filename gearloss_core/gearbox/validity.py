@@ -302,7 +302,7 @@ def _as1d(x, n: int, dtype) -> np.ndarray:
     return a
 
 
-def _is_one_of(values: np.ndarray, choices: list[int]) -> np.ndarray:
+def is_one_of(values: np.ndarray, choices: list[int]) -> np.ndarray:
     """``np.isin(values, choices)``; for a short series by direct comparison (isin's set
     machinery costs more than a one-point check)."""
     if values.size > 1024:
@@ -384,7 +384,7 @@ def check_samples(limits: OperatingLimits, gears, speeds, torques, oil_temps_c,
         mark(shift, Status.SHIFT_IN_PROGRESS, SHIFTING)
         # named range gears ("L", "M1") cannot be selected by an integer gear signal
         known = sorted(int(k) for k in known_gears if not isinstance(k, str))
-        mark(~_is_one_of(g, known), Status.UNKNOWN_GEAR,
+        mark(~is_one_of(g, known), Status.UNKNOWN_GEAR,
              lambda i: unknown_gear(int(g[i]), known))
         if oil_temperature_age_s is not None:
             ta = _as1d(oil_temperature_age_s, n, float)
