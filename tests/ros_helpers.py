@@ -295,6 +295,20 @@ def wait_for_future(node, future, timeout: float = 10.0):
     return future.result()
 
 
+def call_service(node, client, request, timeout: float = 10.0, attempts: int = 2):
+    """Call an (idempotent) service and spin until its response; the request is sent again if
+    no response came within ``timeout`` (``attempts`` times in all; AssertionError after the
+    last). ``service_is_ready()`` can be true before the server has matched the client's
+    response reader, and DDS then drops the response of a request sent at once (see
+    ros2/rmw_fastrtps#238, ros2/rmw_cyclonedds#74): seen once in this suite under load."""
+    for _ in range(attempts):
+        future = client.call_async(request)
+        if spin_until(node, future.done, timeout):
+            return future.result()
+        client.remove_pending_request(future)
+    raise AssertionError(f"no response within {attempts} x {timeout} s")
+
+
 @pytest.fixture(scope="module")
 def ros_context(ros_env):
     """A module-wide rclpy context on the session's domain (for tests with their own nodes)."""

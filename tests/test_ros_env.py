@@ -16,6 +16,7 @@ import pytest
 from ros_helpers import (  # noqa: F401  (fixtures are used by name)
     BOOTSTRAP_GUARD,
     DOMAIN_ID,
+    call_service,
     kill_quietly,
     rclpy_node,
     ros_child_env,
@@ -23,7 +24,6 @@ from ros_helpers import (  # noqa: F401  (fixtures are used by name)
     spin_until,
     start_python,
     stop_process,
-    wait_for_future,
 )
 
 # ---------------------------------------------------------------------------------------------
@@ -364,12 +364,12 @@ def test_cross_process_service(rclpy_node, ros_env):
         speeds, torques = [100.0, 200.0], [10.0, 20.0, 30.0]
         req = ComputeLossMap.Request(gears=[2, -1], input_speeds=speeds, input_torques=torques,
                                      oil_temperature=40.0)
-        resp = wait_for_future(rclpy_node, client.call_async(req), timeout=10)
+        resp = call_service(rclpy_node, client, req)
 
-        bad = wait_for_future(rclpy_node, client.call_async(
-            ComputeLossMap.Request(input_speeds=[], input_torques=[1.0], oil_temperature=math.nan)), timeout=10)
-        default = wait_for_future(rclpy_node, client.call_async(
-            ComputeLossMap.Request(input_speeds=[100.0], input_torques=[10.0], oil_temperature=math.nan)), timeout=10)
+        bad = call_service(rclpy_node, client, ComputeLossMap.Request(
+            input_speeds=[], input_torques=[1.0], oil_temperature=math.nan))
+        default = call_service(rclpy_node, client, ComputeLossMap.Request(
+            input_speeds=[100.0], input_torques=[10.0], oil_temperature=math.nan))
     finally:
         out = stop_process(proc, check=False)
         kill_quietly(proc)
