@@ -196,7 +196,7 @@ class PointLosses:
     indicators: np.ndarray  #: (I,)
     output_speed: float
     output_torque: float
-    loaded: np.ndarray  #: (S,) bool
+    loaded: np.ndarray  #: (S,) bool, read-only (shared by the points of a gear)
     carrier_speed: np.ndarray  #: (S,) rad/s
     planet_speed: np.ndarray  #: (S,) rad/s
     evaluator: str
@@ -562,18 +562,21 @@ class TableEvaluator:
         # the energy balance P_out = P_in − Σ P_c (balanced_output, here on floats)
         t_out = (w * t - sum(comps.tolist())) / w_out if w_out != 0 else t * ratio
         speeds = w * unit_speeds   # carrier and planet speeds of every stage
-        return PointLosses(comps, inds, w_out, t_out,
-                           loaded.copy() if w != 0 and t != 0 else np.zeros_like(loaded),
-                           speeds[0], speeds[1], TABLE, True, slip)
+        return PointLosses(comps, inds, w_out, t_out, loaded[0] if w != 0 and t != 0 else
+                           loaded[1], speeds[0], speeds[1], TABLE, True, slip)
 
     def _point_kinematics(self, gear: int, sign: int):
-        """:meth:`_gear_kinematics` with carrier and planet speeds stacked (2, S) (one product
-        per point), cached."""
+        """:meth:`_gear_kinematics` for the one-point path, cached: the ratio, the loaded
+        stages when power flows and at rest (read-only (S,) arrays that every point of the gear
+        shares), carrier and planet speeds per unit input speed stacked (2, S) (one product per
+        point)."""
         key = (gear, sign)
         hit = self._stacked.get(key)
         if hit is None:
             ratio, loaded, wc, wp = self._gear_kinematics(gear, sign)
-            hit = self._stacked[key] = (ratio, loaded, np.vstack([wc, wp]))
+            flows, rest = loaded.copy(), np.zeros_like(loaded)
+            flows.flags.writeable = rest.flags.writeable = False
+            hit = self._stacked[key] = (ratio, (flows, rest), np.vstack([wc, wp]))
         return hit
 
     def evaluate(self, gears, input_speeds, input_torques, oil_temperatures_c,

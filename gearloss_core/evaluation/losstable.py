@@ -380,19 +380,35 @@ class GearTable:
 
     @cached_property
     def flat_nodes(self) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-        """(ln τ and ln indicators of every node as rows (nx·ny·nz, C + I), float32 as
-        stored (a copy of ~3.6 MB per table of the bundled transmission), the row offsets of
-        the 8 corners of a cell from its lower corner, the row strides of the x and y axes):
-        the one-point path's layout."""
+        """(ln τ and ln indicators of every node as rows (nx·ny·nz + 1, C + I), float32 as
+        stored (a copy of ~3.6 MB per table of the bundled transmission) with the ln ω_I row
+        last, the row offsets of the 8 corners of a cell from its lower corner, the row
+        strides of the x and y axes): the layout of the gathers."""
         nx, ny, nz = self.ln_loss_torque.shape[:3]
-        flat = np.concatenate([self.ln_loss_torque, self.ln_indicator], axis=-1).reshape(
-            nx * ny * nz, -1)
+        n_c, n_i = self.zero.size, self.ln_indicator.shape[-1]
+        # one more row after the nodes' (index nx·ny·nz): 1 for each component, 0 for each
+        # indicator. The one-point path gathers it as a ninth "corner" with weight ln ω_I, so
+        # that one dot product gives ln τ + ln ω_I = ln P of the components (no separate
+        # product by ω_I) and leaves the indicators alone
+        flat = np.concatenate([
+            np.concatenate([self.ln_loss_torque, self.ln_indicator], axis=-1).reshape(
+                nx * ny * nz, -1),
+            np.concatenate([np.ones((1, n_c), np.float32), np.zeros((1, n_i), np.float32)],
+                           axis=1)])
         # a component identically zero: ln τ = −3e38, so that exp of any convex combination
         # of the corners is exactly 0 (no mask per point; −inf would give 0 · −inf = NaN)
-        flat[:, :self.zero.size][:, self.zero] = _LN_ZERO
+        flat[:-1, :n_c][:, self.zero] = _LN_ZERO
         sx, sy = ny * nz, nz
         offsets = np.array([0, 1, sy, sy + 1, sx, sx + 1, sx + sy, sx + sy + 1])
         return flat, offsets, (sx, sy)
+
+    @cached_property
+    def point_rows(self) -> tuple[np.ndarray, np.ndarray, tuple[int, int], int]:
+        """:attr:`flat_nodes` for :meth:`LossTable.interpolate_point`: the rows, the 8 corner
+        offsets and a ninth slot (set to the ln ω_I row per point), the strides, the ln ω_I
+        row's index."""
+        flat, offsets, strides = self.flat_nodes
+        return flat, np.append(offsets, 0), strides, flat.shape[0] - 1
 
     @cached_property
     def node_lists(self) -> tuple[list[float], list[float], list[float]]:
@@ -759,15 +775,18 @@ class LossTable:
         iy, fy = _corner(tab.node_lists[1], math.log(abs(t)))
         iz, fz = _corner(tab.node_lists[2], self._ln_viscosity_of(c))
         gx, gy, gz = 1.0 - fx, 1.0 - fy, 1.0 - fz
-        weights = np.array([gx * gy * gz, gx * gy * fz, gx * fy * gz, gx * fy * fz,
-                            fx * gy * gz, fx * gy * fz, fx * fy * gz, fx * fy * fz])
-        flat, offsets, strides = tab.flat_nodes
-        # one gather of the 8 corner rows and one dot product (components and indicators);
-        # the identically zero components come out as exactly 0 (flat_nodes)
-        v = np.exp(weights @ flat.take(offsets + (ix * strides[0] + iy * strides[1] + iz),
-                                       axis=0))
+        weights = np.fromiter((gx * gy * gz, gx * gy * fz, gx * fy * gz, gx * fy * fz,
+                               fx * gy * gz, fx * gy * fz, fx * fy * gz, fx * fy * fz,
+                               math.log(w)), float, 9)
+        flat, offsets, strides, ln_speed_row = tab.point_rows
+        rows = offsets + (ix * strides[0] + iy * strides[1] + iz)
+        rows[8] = ln_speed_row
+        # one gather of the 8 corner rows and the ln ω_I row, one dot product: ln P of the
+        # components and ln of the indicators; the identically zero components come out as
+        # exactly 0 (flat_nodes)
+        v = np.exp(np.dot(weights, flat.take(rows, axis=0)))
         n_c = tab.zero.size
-        return v[:n_c] * w, v[n_c:]
+        return v[:n_c], v[n_c:]
 
     def _ln_viscosity_of(self, oil_temperature_c: float) -> float:
         """ln η0 at one temperature, memoised per distinct value (an oil temperature changes
