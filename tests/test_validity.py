@@ -82,6 +82,77 @@ def test_staleness_and_default_temperature():
     assert v.reason[1].startswith("ok: default oil temperature 80 degC (stale oil_temperature")
 
 
+def _reference_status(lim, to, gear, w, t, temp, shift, gear_age, temp_age, default_temp):
+    """One sample's status by the rules in the documented order, written on Python floats (an
+    independent statement of the contract: the first failing check decides)."""
+    if not (math.isfinite(w) and math.isfinite(t)):
+        return Status.INVALID_INPUT, temp
+    if not lim.min_input_speed <= w <= lim.max_input_speed:
+        return Status.INVALID_INPUT, temp
+    if not abs(t) <= lim.max_input_torque:
+        return Status.INVALID_INPUT, temp
+    if math.isnan(gear_age) or abs(gear_age) > to.gear_timeout_s:
+        return Status.NO_GEAR, temp
+    if gear == 0:
+        return Status.NEUTRAL, temp
+    if shift:
+        return Status.SHIFT_IN_PROGRESS, temp
+    if gear not in KNOWN:
+        return Status.UNKNOWN_GEAR, temp
+    code = Status.OK
+    if math.isnan(temp_age) or abs(temp_age) > to.oil_temperature_timeout_s:
+        if default_temp is None:
+            return Status.NO_OIL_TEMPERATURE, temp
+        code, temp = Status.OK_DEFAULT_OIL_TEMPERATURE, default_temp
+    if not math.isfinite(temp):
+        return Status.INVALID_INPUT, temp
+    if not lim.min_oil_temperature_c <= temp <= lim.max_oil_temperature_c:
+        return Status.INVALID_INPUT, temp
+    return code, temp
+
+
+@pytest.mark.parametrize("n", [1, 5, 300, 3000])   # the short, medium and long series paths
+@pytest.mark.parametrize("default_temp", [None, 80.0])
+def test_verdicts_equal_the_rules_sample_by_sample(n, default_temp):
+    """check_samples on random batches with every kind of bad input mixed in equals the rules
+    applied to each sample alone; a failing sample keeps its measured values."""
+    lim, to = OperatingLimits(), Timeouts()
+    rng = np.random.default_rng(20261225 + n)
+    def mixed(good, bad):
+        out = good.copy()
+        pick = rng.random(n) < 0.15
+        out[pick] = rng.choice(bad, pick.sum())
+        return out
+    special = [np.nan, np.inf, -np.inf]
+    w = mixed(rng.uniform(0.0, lim.max_input_speed, n),
+              special + [-1.0, lim.max_input_speed, lim.max_input_speed * 1.01, 0.0])
+    t = mixed(rng.uniform(-600.0, 600.0, n), special + [-700.0, 700.0, 700.5, -800.0, 0.0])
+    temp = mixed(rng.uniform(-10.0, 130.0, n), special + [lim.max_oil_temperature_c,
+                                                          lim.min_oil_temperature_c - 0.1, 363.15])
+    gears = mixed(rng.choice(np.array(KNOWN), n), np.array([0, 9, -2, 42]))
+    shift = rng.random(n) < 0.05
+    ga = mixed(rng.uniform(-0.2, 0.4, n), [np.nan, 0.5, 0.50001, -0.7, np.inf])
+    ta = mixed(rng.uniform(0.0, 4.0, n), [np.nan, 5.0, 5.1, -6.0])
+    v = check_samples(lim, gears, w, t, temp, KNOWN, shift, gear_age_s=ga,
+                      oil_temperature_age_s=ta, timeouts=to,
+                      default_oil_temperature_c=default_temp)
+    want = [_reference_status(lim, to, int(gears[i]), float(w[i]), float(t[i]), float(temp[i]),
+                              bool(shift[i]), float(ga[i]), float(ta[i]), default_temp)
+            for i in range(n)]
+    assert v.status.tolist() == [int(c) for c, _ in want]
+    assert v.valid.tolist() == [c in (Status.OK, Status.OK_DEFAULT_OIL_TEMPERATURE)
+                                for c, _ in want]
+    np.testing.assert_array_equal(v.oil_temperature_c[v.valid], [x for c, x in want
+                                  if c in (Status.OK, Status.OK_DEFAULT_OIL_TEMPERATURE)])
+    assert all(r == "ok" for r, ok in zip(v.reason, v.status == Status.OK) if ok)
+    assert all(r != "ok" for r, ok in zip(v.reason, v.status != Status.OK) if ok)
+    if n >= 300:   # the mix reached every status but the two that need a passing shift/gear
+        assert set(v.status.tolist()) >= {s.value for s in Status} - {Status.NOT_CONVERGED,
+                                                                      Status.ERROR} - (
+            {Status.NO_OIL_TEMPERATURE} if default_temp is not None else
+            {Status.OK_DEFAULT_OIL_TEMPERATURE})
+
+
 def test_check_point_raises_the_documented_exception():
     lim = OperatingLimits()
     check_point(lim, 2, 200.0, 150.0, 90.0, KNOWN)  # valid: returns

@@ -176,9 +176,11 @@ class SampleLosses:
         it is engaged, 0 where it does not slip."""
         assert self.element_slip is not None   # set by every evaluator
         slip = np.abs(self.element_slip)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(slip > 0, self.element_loss / np.where(slip > 0, slip, 1.0),
-                            np.where(np.isnan(slip), np.nan, 0.0))
+        moving = slip > 0
+        # NaN (engaged) stays NaN, 0 where it does not slip; loss / |slip| where it slips
+        drag = np.where(np.isnan(slip), np.nan, 0.0)
+        np.divide(self.element_loss, slip, out=drag, where=moving)
+        return drag
 
     def open_elements(self, i: int) -> list[str]:
         """The open shift elements (with drag data) of sample i, in layout order."""

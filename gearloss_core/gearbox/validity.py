@@ -304,9 +304,12 @@ def _as1d(x, n: int, dtype) -> np.ndarray:
 
 def is_one_of(values: np.ndarray, choices: list[int]) -> np.ndarray:
     """``np.isin(values, choices)``; for a short series by direct comparison (isin's set
-    machinery costs more than a one-point check)."""
+    machinery costs more than a one-point check), for a few values in Python (a live node's
+    batch of one)."""
     if values.size > 1024:
         return np.isin(values, choices)
+    if values.size <= 8:
+        return np.array([v in choices for v in values.tolist()], dtype=bool)
     return (values[:, None] == np.asarray(choices, dtype=values.dtype)).any(axis=1)
 
 
@@ -353,12 +356,17 @@ def check_samples(limits: OperatingLimits, gears, speeds, torques, oil_temps_c,
     temp = _as1d(oil_temps_c, n, float).copy()
     shift = np.zeros(n, bool) if shifting is None else _as1d(shifting, n, bool)
     timeouts = timeouts or Timeouts()
-    status = np.full(n, Status.OK, dtype=np.uint8)
+    status = np.full(n, int(Status.OK), dtype=np.uint8)   # (np.full converts an enum slowly)
     reason = np.full(n, OK_TEXT, dtype=object)
     open_ = np.ones(n, dtype=bool)  # no check has failed yet
 
-    def mark(mask, code, text):
-        m = open_ & mask
+    def mark(passes, code, text):
+        """The samples still open that fail a check (``passes`` False) get its status and
+        reason. Most batches pass every check: one ``all()`` each, no mask arithmetic (the
+        live node checks batches of one sample, where every numpy call counts)."""
+        if passes.all():
+            return
+        m = open_ & ~passes
         if m.any():
             status[m] = code
             if callable(text):
@@ -368,42 +376,42 @@ def check_samples(limits: OperatingLimits, gears, speeds, torques, oil_temps_c,
                 reason[m] = text
             open_[m] = False
 
-    with np.errstate(invalid="ignore"):
-        mark(~(np.isfinite(w) & np.isfinite(t)), Status.INVALID_INPUT, SPEED_TORQUE_NOT_FINITE)
-        mark(~((w >= limits.min_input_speed) & (w <= limits.max_input_speed)),
-             Status.INVALID_INPUT,
-             lambda i: speed_out_of_range(float(w[i]), limits.min_input_speed,
-                                          limits.max_input_speed))
-        mark(~(np.abs(t) <= limits.max_input_torque), Status.INVALID_INPUT,
-             lambda i: torque_out_of_range(float(t[i]), limits.max_input_torque))
-        if gear_age_s is not None:
-            ga = _as1d(gear_age_s, n, float)
-            mark(np.isnan(ga) | (np.abs(ga) > timeouts.gear_timeout_s), Status.NO_GEAR,
-                 lambda i: freshness("gear", float(ga[i]), timeouts.gear_timeout_s))
-        mark(g == 0, Status.NEUTRAL, NEUTRAL)
-        mark(shift, Status.SHIFT_IN_PROGRESS, SHIFTING)
-        # named range gears ("L", "M1") cannot be selected by an integer gear signal
-        known = sorted(int(k) for k in known_gears if not isinstance(k, str))
-        mark(~is_one_of(g, known), Status.UNKNOWN_GEAR,
-             lambda i: unknown_gear(int(g[i]), known))
-        if oil_temperature_age_s is not None:
-            ta = _as1d(oil_temperature_age_s, n, float)
-            gone = np.isnan(ta) | (np.abs(ta) > timeouts.oil_temperature_timeout_s)
-            why = lambda i: freshness("oil_temperature", float(ta[i]),  # noqa: E731
-                                      timeouts.oil_temperature_timeout_s)
-            if default_oil_temperature_c is not None:
-                m = open_ & gone
-                for i in np.flatnonzero(m):
-                    reason[i] = default_oil_temperature_note(default_oil_temperature_c, why(i))
-                status[m] = Status.OK_DEFAULT_OIL_TEMPERATURE
-                temp[m] = default_oil_temperature_c
-            else:
-                mark(gone, Status.NO_OIL_TEMPERATURE, why)
-        mark(~np.isfinite(temp), Status.INVALID_INPUT, OIL_TEMPERATURE_NOT_FINITE)
-        mark(~((temp >= limits.min_oil_temperature_c) & (temp <= limits.max_oil_temperature_c)),
-             Status.INVALID_INPUT,
-             lambda i: oil_temperature_out_of_range(float(temp[i]), limits.min_oil_temperature_c,
-                                                    limits.max_oil_temperature_c))
+    # comparisons with NaN are False without a warning: a NaN fails every range check below
+    # (and has its own "not finite" reason first)
+    mark(np.isfinite(w) & np.isfinite(t), Status.INVALID_INPUT, SPEED_TORQUE_NOT_FINITE)
+    mark((w >= limits.min_input_speed) & (w <= limits.max_input_speed), Status.INVALID_INPUT,
+         lambda i: speed_out_of_range(float(w[i]), limits.min_input_speed,
+                                      limits.max_input_speed))
+    mark(np.abs(t) <= limits.max_input_torque, Status.INVALID_INPUT,
+         lambda i: torque_out_of_range(float(t[i]), limits.max_input_torque))
+    if gear_age_s is not None:
+        ga = _as1d(gear_age_s, n, float)
+        # NaN (never received) fails the comparison: stale
+        mark(np.abs(ga) <= timeouts.gear_timeout_s, Status.NO_GEAR,
+             lambda i: freshness("gear", float(ga[i]), timeouts.gear_timeout_s))
+    mark(g != 0, Status.NEUTRAL, NEUTRAL)
+    mark(~shift, Status.SHIFT_IN_PROGRESS, SHIFTING)
+    # named range gears ("L", "M1") cannot be selected by an integer gear signal
+    known = sorted(int(k) for k in known_gears if not isinstance(k, str))
+    mark(is_one_of(g, known), Status.UNKNOWN_GEAR, lambda i: unknown_gear(int(g[i]), known))
+    if oil_temperature_age_s is not None:
+        ta = _as1d(oil_temperature_age_s, n, float)
+        fresh = np.abs(ta) <= timeouts.oil_temperature_timeout_s   # NaN: never received
+        why = lambda i: freshness("oil_temperature", float(ta[i]),  # noqa: E731
+                                  timeouts.oil_temperature_timeout_s)
+        if default_oil_temperature_c is None:
+            mark(fresh, Status.NO_OIL_TEMPERATURE, why)
+        elif not fresh.all():
+            m = open_ & ~fresh
+            for i in np.flatnonzero(m):
+                reason[i] = default_oil_temperature_note(default_oil_temperature_c, why(i))
+            status[m] = Status.OK_DEFAULT_OIL_TEMPERATURE
+            temp[m] = default_oil_temperature_c
+    mark(np.isfinite(temp), Status.INVALID_INPUT, OIL_TEMPERATURE_NOT_FINITE)
+    mark((temp >= limits.min_oil_temperature_c) & (temp <= limits.max_oil_temperature_c),
+         Status.INVALID_INPUT,
+         lambda i: oil_temperature_out_of_range(float(temp[i]), limits.min_oil_temperature_c,
+                                                limits.max_oil_temperature_c))
     return SampleVerdict(valid=open_, status=status, reason=reason, oil_temperature_c=temp)
 
 
@@ -491,13 +499,15 @@ def efficiency(input_power, output_power, limits: OperatingLimits | float | None
         min_power = float(limits)
     pin = np.asarray(input_power, dtype=float)
     pout = np.asarray(output_power, dtype=float)
-    pin, pout = np.broadcast_arrays(pin, pout)
+    if pin.shape != pout.shape:
+        pin, pout = np.broadcast_arrays(pin, pout)
     eff = np.full(pin.shape, np.nan)
-    with np.errstate(invalid="ignore"):
-        finite = np.isfinite(pin) & np.isfinite(pout)
-        enough = finite & (np.abs(pin) >= min_power) & (np.abs(pin) > 0)
-        drive = enough & (pin > 0) & (pout >= 0)
-        coast = enough & (pin < 0) & (pout < 0)
+    # (comparisons with NaN are False, without a warning)
+    finite = np.isfinite(pin) & np.isfinite(pout)
+    magnitude = np.abs(pin)
+    enough = finite & (magnitude >= min_power) & (magnitude > 0)
+    drive = enough & (pin > 0) & (pout >= 0)
+    coast = enough & (pin < 0) & (pout < 0)
     np.divide(pout, pin, out=eff, where=drive)
     np.divide(pin, pout, out=eff, where=coast)
     if not with_reason:
