@@ -138,19 +138,17 @@ class Template:
                   if dt == f8 and count is None]
         # CDR aligns a float64 to 8 bytes from the start of the data (offset 4)
         assert all((off - len(ENCAPSULATION)) % 8 == 0 for off, _ in scalar)
-        self.f8_index = np.array([(off - len(ENCAPSULATION)) // 8 for off, _ in scalar],
+        # grouped by the message that holds them (a stage, a mesh): write() looks each holder
+        # up once and takes its fields by key
+        by_holder: dict[tuple, list] = {}
+        for off, path in scalar:
+            by_holder.setdefault(path[:-1], []).append((off, path))
+        grouped = [slot for slots in by_holder.values() for slot in slots]
+        self.f8_index = np.array([(off - len(ENCAPSULATION)) // 8 for off, _ in grouped],
                                  dtype=np.intp)
-        self.f8_paths = [path for _, path in scalar]
-        # the float64 fields by the message that holds them (a stage, a mesh): each container
-        # is looked up once per write, its fields by key
-        containers: dict[tuple, list] = {}
-        for k, path in enumerate(self.f8_paths):
-            containers.setdefault(path[:-1], []).append((k, path[-1]))
-        self._f8_groups = [(prefix, [key for _, key in fields])
-                           for prefix, fields in containers.items()]
-        # slots in the order write() collects them
-        order = [k for fields in containers.values() for k, _ in fields]
-        self.f8_index, self.f8_paths = self.f8_index[order], [self.f8_paths[k] for k in order]
+        self.f8_paths = [path for _, path in grouped]   # in the order write() collects them
+        self._f8_groups = [(holder, [path[-1] for _, path in slots])
+                           for holder, slots in by_holder.items()]
         self.other = [(off, dt, count, path) for off, dt, _, count, path in lay.slots
                       if not (dt == f8 and count is None)]
 

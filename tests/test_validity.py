@@ -115,7 +115,8 @@ def _reference_status(lim, to, gear, w, t, temp, shift, gear_age, temp_age, defa
 @pytest.mark.parametrize("default_temp", [None, 80.0])
 def test_verdicts_equal_the_rules_sample_by_sample(n, default_temp):
     """check_samples on random batches with every kind of bad input mixed in equals the rules
-    applied to each sample alone; a failing sample keeps its measured values."""
+    applied to each sample alone: status, validity, the oil temperature used (the default
+    where it replaced a missing one, else the measured one) and the "ok" reason."""
     lim, to = OperatingLimits(), Timeouts()
     rng = np.random.default_rng(20261225 + n)
     def mixed(good, bad):
@@ -142,11 +143,11 @@ def test_verdicts_equal_the_rules_sample_by_sample(n, default_temp):
     assert v.status.tolist() == [int(c) for c, _ in want]
     assert v.valid.tolist() == [c in (Status.OK, Status.OK_DEFAULT_OIL_TEMPERATURE)
                                 for c, _ in want]
-    np.testing.assert_array_equal(v.oil_temperature_c[v.valid], [x for c, x in want
-                                  if c in (Status.OK, Status.OK_DEFAULT_OIL_TEMPERATURE)])
+    np.testing.assert_array_equal(v.oil_temperature_c, [x for _, x in want])
     assert all(r == "ok" for r, ok in zip(v.reason, v.status == Status.OK) if ok)
     assert all(r != "ok" for r, ok in zip(v.reason, v.status != Status.OK) if ok)
-    if n >= 300:   # the mix reached every status but the two that need a passing shift/gear
+    if n >= 300:   # the mix reached every status of the check (not the solver's two, and only
+        # one of "no oil temperature" / "default oil temperature", by default_temp)
         assert set(v.status.tolist()) >= {s.value for s in Status} - {Status.NOT_CONVERGED,
                                                                       Status.ERROR} - (
             {Status.NO_OIL_TEMPERATURE} if default_temp is not None else

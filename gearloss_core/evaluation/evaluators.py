@@ -559,13 +559,14 @@ class TableEvaluator:
             comps = np.empty(len(self.layout.components))
             n_ld = load_dependent.size
             comps[:n_ld], comps[n_ld:] = load_dependent, spin
-        ratio, loaded, unit_speeds = self._point_kinematics(gear, 1 if t >= 0 else -1)
+        ratio, (loaded, at_rest), unit_speeds = self._point_kinematics(gear,
+                                                                      1 if t >= 0 else -1)
         w_out = w / ratio
         # the energy balance P_out = P_in − Σ P_c (balanced_output, here on floats)
         t_out = (w * t - sum(comps.tolist())) / w_out if w_out != 0 else t * ratio
         speeds = w * unit_speeds   # carrier and planet speeds of every stage
-        return PointLosses(comps, inds, w_out, t_out, loaded[0] if w != 0 and t != 0 else
-                           loaded[1], speeds[0], speeds[1], TABLE, True, slip)
+        return PointLosses(comps, inds, w_out, t_out, loaded if w != 0 and t != 0 else at_rest,
+                           speeds[0], speeds[1], TABLE, True, slip)
 
     def _point_kinematics(self, gear: int, sign: int):
         """:meth:`_gear_kinematics` for the one-point path, cached: the ratio, the loaded
