@@ -482,9 +482,15 @@ class ElementDragTable:
         return (z0, (self.z.size - 1) / (float(self.z[-1]) - z0), self.z.size,
                 self.speed_range, self.regime_nodes, per)
 
-    def point(self, speed: float, z: float) -> list[float]:
-        """τ_e/ω_I (N·m per rad/s) of every element at one point (floats, no arrays)."""
-        z0, rows_per_z, nz, (lo_w, hi_w), (nf, np_, nd), per = self._scalar_layout
+    def _at_temperature(self, z: float) -> list:
+        """Per element None (no drag) or (ω_a, ω_b, the τ_e/ω_I nodes of the regimes blended
+        linearly between the two temperature rows around z) at one ln η0, memoised per value
+        (a live stream repeats its oil temperature): what :meth:`point` needs of z."""
+        memo = self.__dict__.setdefault("_z_memo", {})
+        hit = memo.get(z)
+        if hit is not None:
+            return hit
+        z0, rows_per_z, nz, _, _, per = self._scalar_layout
         q = (z - z0) * rows_per_z
         j = int(q) if q > 0.0 else 0
         if j > nz - 2:
@@ -495,16 +501,34 @@ class ElementDragTable:
         if j0 > nz - 4:
             j0 = nz - 4
         c0, c1, c2, c3 = _cubic_weights(q - j0)
-        out = []
+        hit = []
         for element in per:
             if element is None:
-                out.append(0.0)
+                hit.append(None)
                 continue
             a, b, values = element
             ba = c0 * a[j0] + c1 * a[j0 + 1] + c2 * a[j0 + 2] + c3 * a[j0 + 3]
             bb = c0 * b[j0] + c1 * b[j0 + 1] + c2 * b[j0 + 2] + c3 * b[j0 + 3]
-            if bb < ba:
-                bb = ba
+            hit.append((ba, bb if bb > ba else ba,
+                        [x0 + f * (x1 - x0) for x0, x1 in zip(values[j], values[j + 1])]))
+        if len(memo) > 4096:
+            memo.clear()
+        memo[z] = hit
+        return hit
+
+    def point(self, speed: float, z: float) -> list[float]:
+        """τ_e/ω_I (N·m per rad/s) of every element at one point (floats, no arrays): the
+        interpolation of :meth:`evaluate`, blending the two temperature rows first
+        (:meth:`_at_temperature`, once per temperature), then linear in the regime position;
+        equal to :meth:`evaluate`'s to round-off (bilinear interpolation is separable)."""
+        lo_w, hi_w = self.speed_range
+        nf, np_, nd = self.regime_nodes
+        out = []
+        for element in self._at_temperature(z):
+            if element is None:
+                out.append(0.0)
+                continue
+            ba, bb, row = element
             if speed < ba:
                 lo, hi, n, off = lo_w, ba, nf, 0
             elif speed < bb:
@@ -517,15 +541,14 @@ class ElementDragTable:
                 i = n - 2
             g = u - i
             g = 0.0 if g < 0.0 else 1.0 if g > 1.0 else g
-            r0, r1 = values[j], values[j + 1]
             i += off
-            lower = r0[i] + g * (r0[i + 1] - r0[i])
-            out.append(lower + f * (r1[i] + g * (r1[i + 1] - r1[i]) - lower))
+            out.append(row[i] + g * (row[i + 1] - row[i]))
         return out
 
     def evaluate(self, speed: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """τ_e/ω_I (n, m) at n points (arrays (n,)): :meth:`point` vectorised over the points
-        and the elements (the same operations in the same order: the same numbers)."""
+        """τ_e/ω_I (n, m) at n points (arrays (n,)), vectorised over the points and the
+        elements: boundaries cubic in z, then bilinear in (u, z) (:meth:`point`: the same
+        interpolation, to round-off)."""
         z0, rows_per_z, nz = self._scalar_layout[:3]
         q = (z - z0) * rows_per_z
         j = np.clip(q.astype(int), 0, nz - 2)
