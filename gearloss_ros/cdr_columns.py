@@ -151,14 +151,44 @@ class Template:
                            for holder, slots in by_holder.items()]
         self.other = [(off, dt, count, path) for off, dt, _, count, path in lay.slots
                       if not (dt == f8 and count is None)]
+        self._buffers: dict[int, tuple] = {}
 
-    def write(self, value: dict, m: int) -> np.ndarray:
-        """The (m, size) uint8 CDR bytes of m messages of the group (see :func:`serialize`)."""
+    #: row counts whose buffers are kept (:meth:`_buffer`; a live node's batches are small)
+    MAX_BUFFERS = 8
+
+    def _buffer(self, m: int):
+        """(rows (m, size) uint8, float64 view of the rows' data, flat float64 index (m, K) of
+        the float64 fields, [(view (m,) or (m, count), path)] of the other numeric fields) of a
+        buffer of m rows, allocated and laid out once per m: its fixed bytes are written here,
+        its numbers by every :meth:`write` (every numeric field has a slot, so none is left
+        from an earlier write)."""
+        hit = self._buffers.get(m)
+        if hit is not None:
+            return hit
         size, stride = self.size, self.stride
         raw = np.empty(m * stride + 8, dtype=np.uint8)
         base = -(raw.ctypes.data + len(ENCAPSULATION)) % 8
         rows = raw[base:base + m * stride].reshape(m, stride)
         rows[:, :size] = self.fixed
+        start = base + len(ENCAPSULATION)
+        f8 = raw[start:start + (m * stride - len(ENCAPSULATION)) // 8 * 8].view(np.float64)
+        f8_flat = np.arange(m)[:, None] * (stride // 8) + self.f8_index
+        other = []
+        for off, dt, count, path in self.other:
+            shape = (m,) + ((count,) if count is not None else ())
+            strides = (stride,) + ((dt.itemsize,) if count is not None else ())
+            other.append((np.ndarray(shape, dtype=dt, buffer=raw, offset=base + off,
+                                     strides=strides), path))
+        if len(self._buffers) >= self.MAX_BUFFERS:
+            self._buffers.clear()
+        hit = self._buffers[m] = (rows[:, :size], f8, f8_flat, other)
+        return hit
+
+    def write(self, value: dict, m: int) -> np.ndarray:
+        """The (m, size) uint8 CDR bytes of m messages of the group (see :func:`serialize`).
+        The array is this template's buffer for m rows, reused by the next write of m rows:
+        copy it out (e.g. ``tobytes()``) before writing again."""
+        rows, f8, f8_flat, other = self._buffer(m)
         leaves = []
         for prefix, keys in self._f8_groups:
             holder = _at(value, prefix)
@@ -171,16 +201,11 @@ class Template:
             values = np.empty((len(leaves), m))
             for k, path in enumerate(self.f8_paths):
                 values[k] = _checked(leaves[k], m, path)
-        start = base + len(ENCAPSULATION)
-        f8 = raw[start:start + (m * stride - len(ENCAPSULATION)) // 8 * 8].view(np.float64)
-        f8[np.arange(m)[:, None] * (stride // 8) + self.f8_index] = values.T
-        for off, dt, count, path in self.other:
+        f8[f8_flat] = values.T
+        for view, path in other:
             v = np.asarray(_at(value, path))
-            shape = (m,) + ((count,) if count is not None else ())
-            strides = (stride,) + ((dt.itemsize,) if count is not None else ())
-            view = np.ndarray(shape, dtype=dt, buffer=raw, offset=base + off, strides=strides)
-            view[...] = v if v.ndim == len(shape) else np.broadcast_to(v, shape)
-        return rows[:, :size]
+            view[...] = v if v.ndim == view.ndim else np.broadcast_to(v, view.shape)
+        return rows
 
 
 def _at(value, path: tuple):
