@@ -41,7 +41,8 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
-from typing import Iterable
+from functools import lru_cache
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -302,7 +303,7 @@ def _as1d(x, n: int, dtype) -> np.ndarray:
     return a
 
 
-def is_one_of(values: np.ndarray, choices: list[int]) -> np.ndarray:
+def is_one_of(values: np.ndarray, choices: Sequence[int]) -> np.ndarray:
     """``np.isin(values, choices)``; for a short series by direct comparison (isin's set
     machinery costs more than a one-point check), for a few values in Python (a live node's
     batch of one)."""
@@ -311,6 +312,13 @@ def is_one_of(values: np.ndarray, choices: list[int]) -> np.ndarray:
     if values.size <= 8:
         return np.array([v in choices for v in values.tolist()], dtype=bool)
     return (values[:, None] == np.asarray(choices, dtype=values.dtype)).any(axis=1)
+
+
+@lru_cache(maxsize=32)
+def _numbered_gears(known_gears: tuple) -> tuple[int, ...]:
+    """The gears an integer gear signal can select, sorted (named range gears such as "L" or
+    "M1" cannot be), once per set of known gears (a live node passes the same one per sample)."""
+    return tuple(sorted(int(k) for k in known_gears if not isinstance(k, str)))
 
 
 def check_samples(limits: OperatingLimits, gears, speeds, torques, oil_temps_c,
@@ -392,7 +400,7 @@ def check_samples(limits: OperatingLimits, gears, speeds, torques, oil_temps_c,
     mark(g != 0, Status.NEUTRAL, NEUTRAL)
     mark(~shift, Status.SHIFT_IN_PROGRESS, SHIFTING)
     # named range gears ("L", "M1") cannot be selected by an integer gear signal
-    known = sorted(int(k) for k in known_gears if not isinstance(k, str))
+    known = _numbered_gears(tuple(known_gears))
     mark(is_one_of(g, known), Status.UNKNOWN_GEAR, lambda i: unknown_gear(int(g[i]), known))
     if oil_temperature_age_s is not None:
         ta = _as1d(oil_temperature_age_s, n, float)
