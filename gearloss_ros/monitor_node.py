@@ -91,6 +91,7 @@ from gearloss_core.chain import EVALUATORS, TransmissionModel
 from gearloss_core.evaluation.evaluators import EXACT, TABLE, TableEvaluator
 from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
 from gearloss_core.evaluation.powerflow import DEFAULT_LOSS_ALLOCATION
+from gearloss_core.losses.spinloss import DEFAULT_SCOPE
 from gearloss_core.gearbox.transmission import TransmissionError, gear_label
 from gearloss_core.gearbox.validity import OperatingLimits, Status, Timeouts
 
@@ -331,6 +332,7 @@ class GearLossMonitor(Node):
         model_name = self.get_parameter("loss_model").value or DEFAULT_LOSS_MODEL
         max_it = self.get_parameter("max_iterations").value
         allocation = self.get_parameter("loss_allocation").value
+        scope = self.get_parameter("scope").value
         model_params = {}
         calibration_file = self.get_parameter("calibration_file").value
         if calibration_file:  # the loss model and its parameters from `gearloss calibrate --out`
@@ -339,10 +341,10 @@ class GearLossMonitor(Node):
             model_name, model_params = model_parameters_from_calibration(calibration_file)
         # One model for the live samples and one for the map service (own thread), both built now.
         self._model = TransmissionModel(transmission_file, model_name, max_iterations=max_it,
-                                        loss_allocation=allocation, **model_params)
+                                        loss_allocation=allocation, scope=scope, **model_params)
         self._map_model = TransmissionModel(self._model.transmission, model_name,
                                             max_iterations=max_it, loss_allocation=allocation,
-                                            **model_params)
+                                            scope=scope, **model_params)
         self._load_evaluators(self.get_parameter("evaluator").value)
         self._health = health.HealthDetector(health.HealthParams(**{
             f: float(self.get_parameter(f"health_{f}").value) for f in HEALTH_PARAMETERS}))
@@ -488,8 +490,8 @@ class GearLossMonitor(Node):
         trans = self._model.transmission
         self.get_logger().info(
             f"{trans.name}: gears {list(self._known_gears)}, loss model '{self._model_name}' "
-            f"({self._model.loss_allocation} loss allocation), evaluator "
-            f"'{self._evaluator_name}', "
+            f"({self._model.loss_allocation} loss allocation, scope {self._model.scope}), "
+            f"evaluator '{self._evaluator_name}', "
             f"joint '{self._cfg['joint_name']}'; publishing {self._losses_pub.topic_name}")
 
     # ------------------------------------------------------------------ safety net
@@ -527,6 +529,11 @@ class GearLossMonitor(Node):
           "'carrier' (a couple in the stage's carrier frame) or 'paper' (Eq. 11a of "
           "Janakiraman et al. 2017 on central members). Live losses and compute_loss_map. "
           "Restart to change.", read_only=True)
+        d("scope", DEFAULT_SCOPE, "Which losses are computed: 'total' (the load-dependent mesh "
+          "and bearing losses plus the load-independent ones: open clutch and brake drag, "
+          "bearing no-load torque, seals) or 'load-dependent' (the scope of Janakiraman et al. "
+          "2017; the load-independent fields are then 0). GearTrainLoss.scope says which. Live "
+          "losses and compute_loss_map. Restart to change.", read_only=True)
         d("max_iterations", 50, "Maximum power-flow iterations per solve. Restart to change.",
           read_only=True, irange=(1, 1000))
         d("evaluator", TABLE, "How losses are computed, live and for compute_loss_map: 'table' "

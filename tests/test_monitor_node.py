@@ -546,6 +546,51 @@ def test_namespace_and_sim_time(ros_context, ros_env, core):
         kill_quietly(proc)
 
 
+def test_scope_parameter(ros_context, ros_env):
+    """-p scope:=load-dependent: live losses and the map service leave out the load-independent
+    losses (they equal a core model of that scope, field by field, and are below the default
+    scope's total by that model's load-independent loss); a bad value is a clear error."""
+    from gearloss_core.chain import TransmissionModel
+    from gearloss_core.losses.registry import DEFAULT_LOSS_MODEL
+
+    paper_scope = TransmissionModel(None, DEFAULT_LOSS_MODEL, scope="load-dependent")
+    total = TransmissionModel(paper_scope.transmission, DEFAULT_LOSS_MODEL, scope="total")
+    proc = start_node(MODULE, ros_args=[*EXACT, "-r", "__ns:=/scope",
+                                        "-p", "scope:=load-dependent"])
+    c = None
+    try:
+        c = Client(ros_context, ns="/scope")
+        c.wait_connected()
+        c.set_state(gear=2, temp=90.0)
+        out = c.sample(235.6, 150.0)
+        assert out.valid, out.status
+        assert out.scope == "load-dependent"
+        assert_fields_equal(msg_to_dict(out), expected_fields(paper_scope, 2, 235.6, 150.0, 90.0))
+        assert out.load_independent_loss == 0.0 and out.clutch_drag_loss == 0.0
+        assert len(out.open_element_loss) == 0
+        # the default scope at the same point: more loss by about its load-independent part
+        # (not exactly: the drag torques shift the mesh loads a little, ~1 % of that part here)
+        full = total.solve(2, 235.6, 150.0, oil_temperature_c=90.0)
+        spin = float(full.load_independent_loss[0])
+        assert spin > 0.0
+        assert float(full.total_loss[0]) - out.total_loss == pytest.approx(spin, rel=0.05)
+        res = c.call_map([2], [235.6], [150.0], 90.0)
+        assert res.success, res.message
+        assert res.maps[0].total_loss[0] == pytest.approx(out.total_loss, rel=REL)
+    finally:
+        if c is not None:
+            c.close()
+        kill_quietly(proc)
+    bad = start_node(MODULE, ros_args=["-r", "__ns:=/scope_bad", "-p", "scope:=gearbox"])
+    try:
+        bad.wait(timeout=60)
+    finally:
+        text = stop_process(bad, check=False)
+    assert bad.returncode == 1, text
+    assert "scope must be one of" in text and "'gearbox'" in text, text
+    assert "Traceback" not in text, text
+
+
 def test_loss_allocation_parameter(ros_context, ros_env):
     """-p loss_allocation:=paper: live losses and the map service use Eq. 11a (they equal a core
     model with that allocation and differ from the default's); a bad value is a clear error."""

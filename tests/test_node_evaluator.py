@@ -446,3 +446,22 @@ def test_template_bytes_equal_the_serializer_of_each_group(table_model):
     cols["total_loss"] = np.zeros(n + 1)
     with pytest.raises(ValueError, match="total_loss"):
         template.write(cols, n)
+
+
+def test_interrupt_during_a_table_build(ros_env, tmp_path):
+    """SIGINT while the node builds its loss table (an empty cache directory): the node leaves
+    the build and exits cleanly and at once, its worker processes with it (they are forked
+    from a process where rclpy handles SIGTERM: a worker that kept that handler outlived the
+    pool's terminate, and the node waited for it forever), and no table file is left."""
+    from ros_helpers import ros_child_env
+
+    env = ros_child_env()
+    env["GEARLOSS_CACHE_DIR"] = str(tmp_path)
+    proc = start_node(MODULE, ros_args=["-r", "__ns:=/build_int"], env=env)
+    try:
+        wait_for_output(proc, "loss table [", timeout=60)   # the workers have started
+        out = stop_process(proc, timeout=15)
+    finally:
+        kill_quietly(proc)
+    assert "Traceback" not in out and "KeyboardInterrupt" not in out, out
+    assert not any(tmp_path.iterdir()), sorted(p.name for p in tmp_path.iterdir())

@@ -76,6 +76,7 @@ import bisect
 import json
 import math
 import os
+import signal
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -858,7 +859,8 @@ class LossTable:
                 import multiprocessing as mp
 
                 ctx = mp.get_context("fork")
-                with ctx.Pool(processes) as pool:
+                # the workers' signals reset (_worker_signals): Ctrl-C is the parent's to handle
+                with ctx.Pool(processes, initializer=_worker_signals) as pool:
                     for tab in pool.imap_unordered(_build_one, jobs):
                         tables[(tab.gear, tab.sign)] = tab
                         done += 1
@@ -996,6 +998,17 @@ def _temperature_of_ln_viscosity(lub: Lubricant, z: np.ndarray, domain: TableDom
 
 
 _BUILD_MODEL: Any = None  # the model a build's worker processes inherit (fork)
+
+
+def _worker_signals() -> None:
+    """Initializer of a build's worker processes (forked, so they inherit the parent's Python
+    signal handlers). SIGINT is ignored: Ctrl-C reaches the whole process group, and the
+    parent's KeyboardInterrupt leaves the pool, which terminates the workers (a worker would
+    only print its own traceback). SIGTERM gets its default action back: the pool terminates
+    its workers with it, and a handler inherited from the parent (rclpy installs one for
+    SIGTERM in a node process) would keep them alive, the parent waiting for them forever."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _build_one(job) -> GearTable:

@@ -8,6 +8,7 @@
     transmission_file: ""          # TOML transmission data; "" = bundled 8-speed (ZF 8HP70 layout)
     loss_model: "ehl"              # gearloss_core registry name: ehl, none, ...
     loss_allocation: "carrier"     # mesh loss torques: "carrier" (carrier-frame couple) or "paper" (Eq. 11a)
+    scope: "total"                 # "total" (with clutch drag, bearing no-load, seals) or "load-dependent" (the paper's)
     max_iterations: 50             # power-flow iterations per solve
     evaluator: "table"             # "table": cached loss table (exact solver outside its domain); "exact": solver only
     hardware_id: ""                # /diagnostics hardware_id; "" = transmission file name (zf8hp70)
