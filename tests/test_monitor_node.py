@@ -546,6 +546,46 @@ def test_namespace_and_sim_time(ros_context, ros_env, core):
         kill_quietly(proc)
 
 
+#: the point of the model-option tests: gear 2, rad/s, N*m, °C
+OPTION_POINT = (2, 235.6, 150.0, 90.0)
+
+
+def _answers_with_option(ros_context, ns: str, option: str, value: str):
+    """Start the node (exact evaluator) with ``-p option:=value``; its answer to one live sample
+    at :data:`OPTION_POINT` and its compute_loss_map response for the same point."""
+    gear, w, t, temp = OPTION_POINT
+    proc = start_node(MODULE, ros_args=[*EXACT, "-r", f"__ns:={ns}", "-p", f"{option}:={value}"])
+    c = None
+    try:
+        c = Client(ros_context, ns=ns)
+        c.wait_connected()
+        c.set_state(gear=gear, temp=temp)
+        out = c.sample(w, t)
+        res = c.call_map([gear], [w], [t], temp)
+    finally:
+        if c is not None:
+            c.close()
+        kill_quietly(proc)
+    assert out.valid, out.status
+    assert res.success, res.message
+    # the map service uses the same option
+    assert res.maps[0].total_loss[0] == pytest.approx(out.total_loss, rel=REL)
+    return out
+
+
+def _refused_option(ns: str, option: str, value: str) -> str:
+    """Start the node with a bad ``-p option:=value``: it exits with code 1 without a traceback;
+    its output."""
+    bad = start_node(MODULE, ros_args=["-r", f"__ns:={ns}", "-p", f"{option}:={value}"])
+    try:
+        bad.wait(timeout=60)
+    finally:
+        text = stop_process(bad, check=False)
+    assert bad.returncode == 1, text
+    assert "Traceback" not in text, text
+    return text
+
+
 def test_scope_parameter(ros_context, ros_env):
     """-p scope:=load-dependent: live losses and the map service leave out the load-independent
     losses (they equal a core model of that scope, field by field, and are below the default
@@ -555,40 +595,20 @@ def test_scope_parameter(ros_context, ros_env):
 
     paper_scope = TransmissionModel(None, DEFAULT_LOSS_MODEL, scope="load-dependent")
     total = TransmissionModel(paper_scope.transmission, DEFAULT_LOSS_MODEL, scope="total")
-    proc = start_node(MODULE, ros_args=[*EXACT, "-r", "__ns:=/scope",
-                                        "-p", "scope:=load-dependent"])
-    c = None
-    try:
-        c = Client(ros_context, ns="/scope")
-        c.wait_connected()
-        c.set_state(gear=2, temp=90.0)
-        out = c.sample(235.6, 150.0)
-        assert out.valid, out.status
-        assert out.scope == "load-dependent"
-        assert_fields_equal(msg_to_dict(out), expected_fields(paper_scope, 2, 235.6, 150.0, 90.0))
-        assert out.load_independent_loss == 0.0 and out.clutch_drag_loss == 0.0
-        assert len(out.open_element_loss) == 0
-        # the default scope at the same point: more loss by about its load-independent part
-        # (not exactly: the drag torques shift the mesh loads a little, ~1 % of that part here)
-        full = total.solve(2, 235.6, 150.0, oil_temperature_c=90.0)
-        spin = float(full.load_independent_loss[0])
-        assert spin > 0.0
-        assert float(full.total_loss[0]) - out.total_loss == pytest.approx(spin, rel=0.05)
-        res = c.call_map([2], [235.6], [150.0], 90.0)
-        assert res.success, res.message
-        assert res.maps[0].total_loss[0] == pytest.approx(out.total_loss, rel=REL)
-    finally:
-        if c is not None:
-            c.close()
-        kill_quietly(proc)
-    bad = start_node(MODULE, ros_args=["-r", "__ns:=/scope_bad", "-p", "scope:=gearbox"])
-    try:
-        bad.wait(timeout=60)
-    finally:
-        text = stop_process(bad, check=False)
-    assert bad.returncode == 1, text
+    out = _answers_with_option(ros_context, "/scope", "scope", "load-dependent")
+    assert out.scope == "load-dependent"
+    assert_fields_equal(msg_to_dict(out), expected_fields(paper_scope, *OPTION_POINT))
+    assert out.load_independent_loss == 0.0 and out.clutch_drag_loss == 0.0
+    assert len(out.open_element_loss) == 0
+    # the default scope at the same point: more loss by about its load-independent part
+    # (not exactly: the drag torques shift the mesh loads a little, ~1 % of that part here)
+    gear, w, t, temp = OPTION_POINT
+    full = total.solve(gear, w, t, oil_temperature_c=temp)
+    spin = float(full.load_independent_loss[0])
+    assert spin > 0.0
+    assert float(full.total_loss[0]) - out.total_loss == pytest.approx(spin, rel=0.05)
+    text = _refused_option("/scope_bad", "scope", "gearbox")
     assert "scope must be one of" in text and "'gearbox'" in text, text
-    assert "Traceback" not in text, text
 
 
 def test_loss_allocation_parameter(ros_context, ros_env):
@@ -599,29 +619,10 @@ def test_loss_allocation_parameter(ros_context, ros_env):
 
     paper = TransmissionModel(None, DEFAULT_LOSS_MODEL, loss_allocation="paper")
     carrier = TransmissionModel(paper.transmission, DEFAULT_LOSS_MODEL, loss_allocation="carrier")
-    proc = start_node(MODULE, ros_args=[*EXACT, "-r", "__ns:=/alloc",
-                                        "-p", "loss_allocation:=paper"])
-    c = None
-    try:
-        c = Client(ros_context, ns="/alloc")
-        c.wait_connected()
-        c.set_state(gear=2, temp=90.0)
-        out = c.sample(235.6, 150.0)
-        assert out.valid, out.status
-        assert_fields_equal(msg_to_dict(out), expected_fields(paper, 2, 235.6, 150.0, 90.0))
-        other = carrier.solve(2, 235.6, 150.0).total_loss[0]
-        assert abs(out.total_loss - other) > 1e-4 * other
-        res = c.call_map([2], [235.6], [150.0], 90.0)
-        assert res.success, res.message
-        assert res.maps[0].total_loss[0] == pytest.approx(out.total_loss, rel=REL)
-    finally:
-        if c is not None:
-            c.close()
-        kill_quietly(proc)
-    bad = start_node(MODULE, ros_args=["-r", "__ns:=/alloc_bad", "-p", "loss_allocation:=ground"])
-    try:
-        bad.wait(timeout=60)
-    finally:
-        text = stop_process(bad, check=False)
-    assert bad.returncode == 1, text
-    assert "unknown loss allocation 'ground'" in text and "Traceback" not in text, text
+    out = _answers_with_option(ros_context, "/alloc", "loss_allocation", "paper")
+    assert_fields_equal(msg_to_dict(out), expected_fields(paper, *OPTION_POINT))
+    gear, w, t, temp = OPTION_POINT
+    other = carrier.solve(gear, w, t, oil_temperature_c=temp).total_loss[0]
+    assert abs(out.total_loss - other) > 1e-4 * other
+    text = _refused_option("/alloc_bad", "loss_allocation", "ground")
+    assert "unknown loss allocation 'ground'" in text, text
