@@ -594,3 +594,27 @@ def test_drag_table_refuses_regimes_out_of_order(table_model):
     domain = table_model.evaluator.table.domain
     assert ElementDragTable.build(table_model, 4, domain, TableGrid()) is not None
     assert ElementDragTable.build(fake, 4, domain, TableGrid()) is None
+
+
+def test_progress_bar_ends_its_line():
+    """A finished bar ends its line once; a bar stopped early (an interrupted build) is ended by
+    end(), so that the next message starts on its own line; end() adds nothing otherwise."""
+    import io
+
+    from gearloss_core.evaluation.losstable import progress_bar
+
+    done = io.StringIO()
+    bar = progress_bar("table", done)
+    for k in range(1, 4):
+        bar(k, 3)
+    bar.end()
+    text = done.getvalue()
+    assert text.count("\n") == 1 and text.endswith(" s\n") and " 3/3 " in text.split("\r")[-1]
+    stopped = io.StringIO()
+    bar = progress_bar("table", stopped)
+    bar(1, 18)
+    assert "\n" not in stopped.getvalue()
+    bar.end()
+    bar.end()
+    text = stopped.getvalue()
+    assert text.count("\n") == 1 and text.endswith(" s\n") and " 1/18 " in text

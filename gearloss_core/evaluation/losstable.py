@@ -1033,19 +1033,36 @@ def _build_one(job) -> GearTable:
                      int(np.count_nonzero(~res.converged)))
 
 
-def progress_bar(label: str, stream=None):
-    """A progress callback (done, total) drawing a one-line bar on stderr."""
-    stream = stream or sys.stderr
-    start = time.perf_counter()
+class ProgressBar:
+    """A progress callback (done, total) drawing a one-line bar on a stream (stderr by default);
+    :meth:`end` closes the line of a bar that stopped before its total (an interrupted or
+    failed build), so that what is printed next starts on a line of its own."""
 
-    def show(done: int, total: int) -> None:
-        width = 30
-        fill = int(width * done / total)
-        elapsed = time.perf_counter() - start
-        stream.write(f"\r{label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} "
-                     f"{elapsed:5.0f} s")
-        if done == total:
-            stream.write("\n")
-        stream.flush()
+    WIDTH = 30  #: characters of the bar
 
-    return show
+    def __init__(self, label: str, stream=None):
+        self.label, self.stream = label, stream or sys.stderr
+        self.start = time.perf_counter()
+        self.open = False   #: a bar line is drawn and not yet ended
+
+    def __call__(self, done: int, total: int) -> None:
+        fill = int(self.WIDTH * done / total)
+        elapsed = time.perf_counter() - self.start
+        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (self.WIDTH - fill)}] "
+                          f"{done}/{total} {elapsed:5.0f} s")
+        self.open = done != total
+        if not self.open:
+            self.stream.write("\n")
+        self.stream.flush()
+
+    def end(self) -> None:
+        """End the bar's line if it is still open."""
+        if self.open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.open = False
+
+
+def progress_bar(label: str, stream=None) -> ProgressBar:
+    """A :class:`ProgressBar` with this label, on ``stream`` (default stderr)."""
+    return ProgressBar(label, stream)

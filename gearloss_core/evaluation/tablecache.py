@@ -140,8 +140,11 @@ def build_table(model, path: Path, *, domain: TableDomain | None = None,
     log(f"gearloss: building the loss table ({model.loss_model.name}, "
         f"{model.transmission.name}) -> {path}")
     t0 = time.perf_counter()
-    table = LossTable.build(model, domain, grid, processes=processes,
-                            progress=progress_bar("gearloss: loss table"))
+    bar = progress_bar("gearloss: loss table")
+    try:
+        table = LossTable.build(model, domain, grid, processes=processes, progress=bar)
+    finally:
+        bar.end()   # a build that stopped early leaves no half line before the next message
     seconds = time.perf_counter() - t0
     table.meta.update(loss_model=model.loss_model.name, transmission=model.transmission.name,
                       loss_allocation=model.loss_allocation, scope=model.scope,
