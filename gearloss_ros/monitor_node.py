@@ -288,8 +288,9 @@ class _Computed:
             reason = loss_message.FREEWHEELING if fw else "ok"
         self.status, self.code = reason, int(code)
         self.evaluator = str(result.evaluator[row])
-        # the open elements: slip not NaN (x == x); on the row's floats, a few elements
-        self.opened = tuple(k for k, x in enumerate(result.element_slip[row].tolist()) if x == x)
+        # the open elements: slip not NaN (engaged); on the row's floats, a few elements
+        self.opened = tuple(k for k, x in enumerate(result.element_slip[row].tolist())
+                            if not math.isnan(x))
 
     def same_layout(self, other: _Computed, msg, other_msg) -> bool:
         """Whether this sample's message and ``other``'s are serialized together (one series,
@@ -972,11 +973,8 @@ class GearLossMonitor(Node):
         whose message has the output joint: one detector update over them, in order, and one
         HealthResidual each."""
         rows = []
-        joint = self._output_joint
         for msg, speed, torque, model_loss in computed:
-            if joint not in msg.name:   # the usual case: no output shaft in the sample
-                continue
-            w_out, t_out, err = self._extract(msg, joint)
+            w_out, t_out, err = self._extract(msg, self._output_joint)
             if not err:
                 rows.append((msg, stamp_ns(msg.header.stamp) * 1e-9, speed, torque, w_out,
                              t_out, model_loss))

@@ -601,17 +601,17 @@ def test_progress_bar_ends_its_line():
     end(), so that the next message starts on its own line; end() adds nothing otherwise."""
     import io
 
-    from gearloss_core.evaluation.losstable import progress_bar
+    from gearloss_core.evaluation.losstable import ProgressBar
 
     done = io.StringIO()
-    bar = progress_bar("table", done)
+    bar = ProgressBar("table", done)
     for k in range(1, 4):
         bar(k, 3)
     bar.end()
     text = done.getvalue()
     assert text.count("\n") == 1 and text.endswith(" s\n") and " 3/3 " in text.split("\r")[-1]
     stopped = io.StringIO()
-    bar = progress_bar("table", stopped)
+    bar = ProgressBar("table", stopped)
     bar(1, 18)
     assert "\n" not in stopped.getvalue()
     bar.end()

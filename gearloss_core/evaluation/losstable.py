@@ -1061,8 +1061,3 @@ class ProgressBar:
             self.stream.write("\n")
             self.stream.flush()
             self.open = False
-
-
-def progress_bar(label: str, stream=None) -> ProgressBar:
-    """A :class:`ProgressBar` with this label, on ``stream`` (default stderr)."""
-    return ProgressBar(label, stream)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from .._version import __version__
 from .losstable import (DEFAULT_GRID, TABLE_FORMAT, LossTable, TableDomain, TableGrid,
-                        progress_bar, table_domain)
+                        ProgressBar, table_domain)
 from ..losses.registry import LOSS_MODELS, get_loss_model
 from ..losses.spinloss import SpinLossModel
 from ..gearbox.transmission import load_transmission
@@ -140,7 +140,7 @@ def build_table(model, path: Path, *, domain: TableDomain | None = None,
     log(f"gearloss: building the loss table ({model.loss_model.name}, "
         f"{model.transmission.name}) -> {path}")
     t0 = time.perf_counter()
-    bar = progress_bar("gearloss: loss table")
+    bar = ProgressBar("gearloss: loss table")
     try:
         table = LossTable.build(model, domain, grid, processes=processes, progress=bar)
     finally:
